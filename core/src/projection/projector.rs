@@ -1,0 +1,243 @@
+//! The projector: each scan is projected once into a slot of a fixed ring, and the pair
+//! I_{k-1,k} (paper §3.4, `I_{k,k+1} = I_k || I_{k+1}`) is served from two slots in order.
+//!
+//! # Ring and scales
+//!
+//! Both frames of a pair use the same window and scale. In `Metric` that scale is always 1,
+//! so a scan projected as the newer frame of one pair is, unchanged, the older frame of the
+//! next: two slots, one projection per scan.
+//!
+//! In `RangeScaled` the pair's scale is the older frame's scale `s_{k-1}`, so scan k is
+//! projected at `s_{k-1}` for the current pair. It can serve the next pair, whose scale is
+//! its own `s_k`, only if `s_k == s_{k-1}`. The hysteresis of
+//! [`Normalization::RangeScaled`] keeps the scale while the median range stays within its
+//! band, and then the scan is projected once. When the scale steps, scan k is projected a
+//! second time, at `s_k`, into the third slot, while the current pair is still served from
+//! the other two; [`FrameReport::reprojected`] says so. If that second image would be empty
+//! (every point outside the window at the new scale), scan k carries the pair's scale on.
+//!
+//! # Bad scans
+//!
+//! An empty scan, or one with no finite point inside the window, is an error. The ring then
+//! keeps the last good scan as the older frame, so the next good scan pairs with it; only
+//! the pair view of the previous call is withdrawn (its slot was reused).
+
+use super::config::{Normalization, ProjectionConfig};
+use super::kernel::{project_frame, FrameStats};
+use super::scale::{median_range, SCALE_SAMPLES};
+use crate::error::Error;
+
+/// What one successful [`Projector::push`] did.
+#[derive(Copy, Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct FrameReport {
+    /// Counts of the projection that is served in the pair.
+    pub stats: FrameStats,
+    /// The scale both frames of the served pair were normalized by (1 in `Metric`).
+    pub pair_scale: f32,
+    /// The robust scale measured on this scan (1 in `Metric`).
+    pub measured_scale: f32,
+    /// The scale this scan carries into the next pair as its older frame.
+    pub carried_scale: f32,
+    /// The scan was projected a second time, at its own scale (`RangeScaled` only).
+    pub reprojected: bool,
+    /// A pair is ready: this was not the first good scan since start or reset.
+    pub pair_ready: bool,
+}
+
+/// The pair I_{k-1,k}: two stacked frame images (each `3H × W`) and their common scale.
+#[derive(Copy, Clone, Debug)]
+pub struct PairView<'a> {
+    older: &'a [f32],
+    newer: &'a [f32],
+    scale: f32,
+}
+
+impl<'a> PairView<'a> {
+    /// I_{k-1}, `3H × W` row-major.
+    pub fn older(&self) -> &'a [f32] {
+        self.older
+    }
+
+    /// I_k, `3H × W` row-major.
+    pub fn newer(&self) -> &'a [f32] {
+        self.newer
+    }
+
+    /// The scale both frames were divided by; multiply a predicted translation by it.
+    pub fn scale(&self) -> f32 {
+        self.scale
+    }
+
+    /// Writes I_{k-1} || I_k (`6H × W`, eq. 6 and §3.4) into `out`.
+    pub fn copy_to(&self, out: &mut [f32]) -> Result<(), Error> {
+        if out.len() != self.older.len() + self.newer.len() {
+            return Err(Error::BufferSize);
+        }
+        let (top, bottom) = out
+            .split_at_mut_checked(self.older.len())
+            .ok_or(Error::BufferSize)?;
+        top.copy_from_slice(self.older);
+        bottom.copy_from_slice(self.newer);
+        Ok(())
+    }
+}
+
+#[derive(Copy, Clone, Debug, PartialEq)]
+struct Slot {
+    index: usize,
+    scale: f32,
+}
+
+/// Projects scans into a ring of frame images held in caller-provided storage of exactly
+/// [`ProjectionConfig::storage_len`] floats (a `&mut [f32]`, an array or, with `std`, a
+/// `Vec<f32>`). Nothing is allocated after construction.
+pub struct Projector<B> {
+    cfg: ProjectionConfig,
+    storage: B,
+    /// The served pair: (older slot, newer slot, scale).
+    pair: Option<(usize, usize, f32)>,
+    /// The last good scan, which will be the older frame of the next pair.
+    next_older: Option<Slot>,
+    samples: heapless::Vec<f64, SCALE_SAMPLES>,
+    last_stats: FrameStats,
+}
+
+impl<B: AsRef<[f32]> + AsMut<[f32]>> Projector<B> {
+    /// Validates `cfg` and takes `storage`, which must hold exactly `cfg.storage_len()` floats.
+    pub fn new(cfg: ProjectionConfig, storage: B) -> Result<Self, Error> {
+        cfg.validate()?;
+        if storage.as_ref().len() != cfg.storage_len() {
+            return Err(Error::BufferSize);
+        }
+        Ok(Projector {
+            cfg,
+            storage,
+            pair: None,
+            next_older: None,
+            samples: heapless::Vec::new(),
+            last_stats: FrameStats::default(),
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &ProjectionConfig {
+        &self.cfg
+    }
+
+    /// Forgets every frame; the next scan starts a new sequence.
+    pub fn reset(&mut self) {
+        self.pair = None;
+        self.next_older = None;
+    }
+
+    /// Counts of the most recent call, failed calls included.
+    pub fn last_stats(&self) -> FrameStats {
+        self.last_stats
+    }
+
+    /// The pair served by the last successful push, if it made one.
+    pub fn pair(&self) -> Option<PairView<'_>> {
+        let (older, newer, scale) = self.pair?;
+        Some(PairView {
+            older: self.slot(older)?,
+            newer: self.slot(newer)?,
+            scale,
+        })
+    }
+
+    /// Projects one scan (points `[x, y, z]` in the sensor frame, metres) and makes the pair
+    /// with the previous good scan. See the module docs for the ring and the error rules.
+    pub fn push(&mut self, points: &[[f32; 3]]) -> Result<FrameReport, Error> {
+        let cfg = self.cfg;
+        let counted = FrameStats::counted(points.len(), cfg.max_points);
+        self.last_stats = counted;
+        if points.is_empty() {
+            return Err(Error::EmptyScan);
+        }
+        let points = points.get(..cfg.max_points).unwrap_or(points);
+
+        let previous = self.next_older;
+        let measured = match cfg.normalization {
+            Normalization::Metric => 1.0,
+            Normalization::RangeScaled { .. } => median_range(points, &mut self.samples)?,
+        };
+        let own_scale = match (cfg.normalization, previous) {
+            (Normalization::RangeScaled { hysteresis }, Some(p))
+                if (measured - p.scale).abs() <= hysteresis * p.scale =>
+            {
+                p.scale
+            }
+            _ => measured,
+        };
+        let pair_scale = previous.map_or(own_scale, |p| p.scale);
+
+        let [first_free, second_free] = free_slots(cfg.ring_slots(), previous.map(|p| p.index));
+        let a = first_free.ok_or(Error::BufferSize)?;
+        // Slot `a` may hold the newer frame of the served pair: withdraw that view first.
+        self.pair = None;
+        let mut stats = project_frame(&cfg, points, pair_scale, self.slot_mut(a)?)?;
+        stats.input = counted.input;
+        stats.over_capacity = counted.over_capacity;
+        self.last_stats = stats;
+        if stats.used == 0 {
+            return Err(Error::NoValidPoints);
+        }
+
+        let mut carried = Slot {
+            index: a,
+            scale: pair_scale,
+        };
+        let mut reprojected = false;
+        if own_scale != pair_scale {
+            if let Some(b) = second_free {
+                let own = project_frame(&cfg, points, own_scale, self.slot_mut(b)?)?;
+                if own.used > 0 {
+                    carried = Slot {
+                        index: b,
+                        scale: own_scale,
+                    };
+                    reprojected = true;
+                }
+            }
+        }
+        self.pair = previous.map(|p| (p.index, a, pair_scale));
+        self.next_older = Some(carried);
+        Ok(FrameReport {
+            stats,
+            pair_scale,
+            measured_scale: measured,
+            carried_scale: carried.scale,
+            reprojected,
+            pair_ready: previous.is_some(),
+        })
+    }
+
+    fn slot(&self, index: usize) -> Option<&[f32]> {
+        let len = self.cfg.frame_len();
+        self.storage.as_ref().get(index * len..(index + 1) * len)
+    }
+
+    fn slot_mut(&mut self, index: usize) -> Result<&mut [f32], Error> {
+        let len = self.cfg.frame_len();
+        self.storage
+            .as_mut()
+            .get_mut(index * len..(index + 1) * len)
+            .ok_or(Error::BufferSize)
+    }
+}
+
+#[cfg(feature = "std")]
+impl Projector<std::vec::Vec<f32>> {
+    /// A projector that owns its storage (allocated here, once).
+    pub fn with_owned_storage(cfg: ProjectionConfig) -> Result<Self, Error> {
+        cfg.validate()?;
+        Projector::new(cfg, std::vec![0.0; cfg.storage_len()])
+    }
+}
+
+/// The first two ring slots other than `taken`.
+fn free_slots(slots: usize, taken: Option<usize>) -> [Option<usize>; 2] {
+    let mut free = (0..slots).filter(|&i| Some(i) != taken);
+    [free.next(), free.next()]
+}
