@@ -148,7 +148,16 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Projector<B> {
 
     /// Projects one scan (points `[x, y, z]` in the sensor frame, metres) and makes the pair
     /// with the previous good scan. See the module docs for the ring and the error rules.
+    /// After a failed push, [`Projector::pair`] is `None` until the next good one.
     pub fn push(&mut self, points: &[[f32; 3]]) -> Result<FrameReport, Error> {
+        let result = self.push_scan(points);
+        if result.is_err() {
+            self.pair = None;
+        }
+        result
+    }
+
+    fn push_scan(&mut self, points: &[[f32; 3]]) -> Result<FrameReport, Error> {
         let cfg = self.cfg;
         let counted = FrameStats::counted(points.len(), cfg.max_points);
         self.last_stats = counted;
