@@ -53,8 +53,8 @@ fn any_config() -> impl Strategy<Value = ProjectionConfig> {
         any::<bool>(),
         1usize..64,
     )
-        .prop_map(|(h, w, d, q_f, centre, normalization, quantize_depth, max_points)| {
-            ProjectionConfig {
+        .prop_map(
+            |(h, w, d, q_f, centre, normalization, quantize_depth, max_points)| ProjectionConfig {
                 plane_h: h,
                 plane_w: w,
                 depth_cells: d,
@@ -63,8 +63,8 @@ fn any_config() -> impl Strategy<Value = ProjectionConfig> {
                 normalization,
                 quantize_depth,
                 max_points,
-            }
-        })
+            },
+        )
 }
 
 proptest! {

@@ -38,7 +38,8 @@ fn z_buffer_keeps_the_point_nearest_the_near_face() {
     let cfg = small();
     let mut p = Projector::with_owned_storage(cfg).unwrap();
     // Same XY pixel, depth cells 5 (z = 0) and 8 (z = 1.5): the smaller depth wins.
-    p.push(&[[0.0, 0.0, 1.5], [0.0, 0.0, 0.0], [0.0, 0.0, 1.5]]).unwrap();
+    p.push(&[[0.0, 0.0, 1.5], [0.0, 0.0, 0.0], [0.0, 0.0, 1.5]])
+        .unwrap();
     let r = p.push(&[[0.0, 0.0, 0.0]]).unwrap();
     assert!(r.pair_ready);
     let pair = p.pair().unwrap();
@@ -87,9 +88,15 @@ fn a_bad_scan_keeps_the_last_good_one_as_older() {
     let expected_older = p.pair().unwrap().newer().to_vec();
     assert_eq!(p.push(&[]), Err(Error::EmptyScan));
     assert!(p.pair().is_none());
-    assert_eq!(p.push(&[[f32::NAN, 0.0, 0.0], [100.0, 0.0, 0.0]]), Err(Error::NoValidPoints));
+    assert_eq!(
+        p.push(&[[f32::NAN, 0.0, 0.0], [100.0, 0.0, 0.0]]),
+        Err(Error::NoValidPoints)
+    );
     let s = p.last_stats();
-    assert_eq!((s.input, s.non_finite, s.outside_window, s.used), (2, 1, 1, 0));
+    assert_eq!(
+        (s.input, s.non_finite, s.outside_window, s.used),
+        (2, 1, 1, 0)
+    );
     p.push(&a).unwrap();
     assert_eq!(p.pair().unwrap().older(), expected_older.as_slice());
     p.reset();
@@ -103,18 +110,38 @@ fn capacity_is_enforced_and_counted() {
         ..small()
     };
     let mut p = Projector::with_owned_storage(cfg).unwrap();
-    let r = p.push(&[[0.0; 3], [0.1, 0.0, 0.0], [0.2, 0.0, 0.0]]).unwrap();
-    assert_eq!((r.stats.input, r.stats.used, r.stats.over_capacity), (3, 2, 1));
+    let r = p
+        .push(&[[0.0; 3], [0.1, 0.0, 0.0], [0.2, 0.0, 0.0]])
+        .unwrap();
+    assert_eq!(
+        (r.stats.input, r.stats.used, r.stats.over_capacity),
+        (3, 2, 1)
+    );
 }
 
 #[test]
 fn bad_configs_and_storage_are_refused() {
     let bad = [
-        ProjectionConfig { plane_h: 0, ..small() },
-        ProjectionConfig { q_f: f32::NAN, ..small() },
-        ProjectionConfig { q_f: -1.0, ..small() },
-        ProjectionConfig { centre: [0.0, f32::INFINITY, 0.0], ..small() },
-        ProjectionConfig { max_points: 0, ..small() },
+        ProjectionConfig {
+            plane_h: 0,
+            ..small()
+        },
+        ProjectionConfig {
+            q_f: f32::NAN,
+            ..small()
+        },
+        ProjectionConfig {
+            q_f: -1.0,
+            ..small()
+        },
+        ProjectionConfig {
+            centre: [0.0, f32::INFINITY, 0.0],
+            ..small()
+        },
+        ProjectionConfig {
+            max_points: 0,
+            ..small()
+        },
         ProjectionConfig {
             normalization: Normalization::RangeScaled { hysteresis: 1.0 },
             ..small()

@@ -24,7 +24,11 @@ fn svd_reference(m: &Matrix3<f64>) -> (Matrix3<f64>, f64) {
     let mut sorted = [s[0], s[1], s[2]];
     sorted.sort_by(|a, b| b.total_cmp(a));
     // For det < 0 the answer is unique only if σ2 > σ3; for det > 0 if σ2 + σ3 > 0.
-    let gap = if det < 0.0 { sorted[1] - sorted[2] } else { sorted[1] + sorted[2] };
+    let gap = if det < 0.0 {
+        sorted[1] - sorted[2]
+    } else {
+        sorted[1] + sorted[2]
+    };
     (r, gap / sorted[0])
 }
 
@@ -39,7 +43,11 @@ fn perturbed_matrix() -> impl Strategy<Value = Matrix3<f32>> {
     )
         .prop_map(|(axis, angle, eps, noise, reflect, scale)| {
             let axis = Vector3::from(axis);
-            let axis = if axis.norm() > 1e-3 { axis.normalize() } else { Vector3::z() };
+            let axis = if axis.norm() > 1e-3 {
+                axis.normalize()
+            } else {
+                Vector3::z()
+            };
             let r = Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(axis), angle);
             let flip = match reflect {
                 0 => Matrix3::identity(),
@@ -111,9 +119,15 @@ fn agrees_with_svd_reference_on_10000_matrices() {
     );
     // Exact reflections (no noise, a sixth of the cases) have no unique nearest rotation;
     // every other case is compared element by element.
-    assert!(compared.get() >= 8_000, "the reference must decide the noisy cases");
+    assert!(
+        compared.get() >= 8_000,
+        "the reference must decide the noisy cases"
+    );
     assert!(non_unique.get() <= 2_000);
-    assert!(reflections.get() >= 3_000, "reflections must be well represented");
+    assert!(
+        reflections.get() >= 3_000,
+        "reflections must be well represented"
+    );
 }
 
 #[test]
@@ -122,7 +136,10 @@ fn rank_deficient_and_non_finite_inputs_are_errors() {
     assert_eq!(nearest_rotation(&rank2), Err(Error::RankDeficient));
     let rank1 = Vector3::new(1.0f32, 2.0, 3.0) * Vector3::new(0.5f32, -1.0, 2.0).transpose();
     assert_eq!(nearest_rotation(&rank1), Err(Error::RankDeficient));
-    assert_eq!(nearest_rotation(&Matrix3::zeros()), Err(Error::RankDeficient));
+    assert_eq!(
+        nearest_rotation(&Matrix3::zeros()),
+        Err(Error::RankDeficient)
+    );
     for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
         let mut m = Matrix3::identity();
         m[(1, 2)] = bad;

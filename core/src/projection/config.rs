@@ -19,10 +19,12 @@
 //! | XZ    | x         | z           | y         |
 //! | YZ    | y         | z           | x         |
 //!
-//! The pixel is `row = ⌊g_row + H/2⌋`, `col = ⌊g_col + W/2⌋` (nearest-neighbour binning:
-//! one point, one pixel, no splatting), and the depth index is `d = g_depth + D/2`. A point
-//! lands in a plane only if `0 ≤ row < H`, `0 ≤ col < W` and `0 ≤ d < D`; otherwise it is
-//! outside that plane's window.
+//! A point lands in a plane only if `|g_row| < H/2`, `|g_col| < W/2` and `|g_depth| < D/2`
+//! (the window is open at both ends, so it is symmetric about the centre); otherwise it is
+//! outside that plane's window. Its pixel is `row = ⌊g_row + H/2⌋`, `col = ⌊g_col + W/2⌋`
+//! (nearest-neighbour binning: one point, one pixel, no splatting; clamped to `H − 1`,
+//! `W − 1` where f32 rounding of the sum reaches the edge), and its depth coordinate is
+//! `d = g_depth + D/2`.
 //!
 //! # Pixel values, z-buffer rule, empty pixels
 //!
@@ -32,6 +34,15 @@
 //! * Z-buffer: a pixel keeps the **largest** value, that is the point nearest to the near face
 //!   (the surface a viewer looking along +depth sees first). Ties give the same value.
 //! * Empty pixels hold exactly `0.0`, which no point can produce.
+//!
+//! # Axis permutations
+//!
+//! Swapping y and z exchanges the XY and XZ planes exactly (any H, W, D) and
+//! transposes YZ when `H = W`. With square planes (`H = W = D`), swapping x and y exchanges
+//! XZ and YZ and transposes XY, and swapping x and z turns XY, XZ and YZ into the transposes
+//! of YZ, XZ and XY. The property tests hold the kernel to this table.
+//!
+//! # Stacking
 //!
 //! I_k stacks the planes vertically (eq. 6): XY in rows `0..H`, XZ in `H..2H`, YZ in `2H..3H`,
 //! row-major, `W` columns. The pair `I_{k-1,k}` is I_{k-1} above I_k (`6H × W`).

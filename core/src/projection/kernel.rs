@@ -36,45 +36,28 @@ impl FrameStats {
     }
 }
 
-/// The constants of one plane's grid, in the plane's own float units.
-#[derive(Copy, Clone)]
-struct Grid {
-    h: f32,
-    w: f32,
-    d: f32,
-    w_cells: usize,
-    inv_d: f32,
-    quantize: bool,
+/// Pixel value of a point `d` cells behind the near face (`0 ≤ d ≤ D`): `(D − d_q) / D`,
+/// with `d_q = ⌊d⌋` when `QUANTIZE` (eq. 4 applied to the depth too) and `d_q = d` otherwise.
+#[inline(always)]
+fn value<const QUANTIZE: bool>(d: f32, depth: f32, inv_depth: f32) -> f32 {
+    let d = if QUANTIZE { (d as i32) as f32 } else { d };
+    (depth - d) * inv_depth
 }
 
-impl Grid {
-    /// Bins one point into one plane: `r`, `c` are the row and column coordinates and `d`
-    /// the depth coordinate, all in cells from the window's corner. Returns whether the
-    /// point was inside this plane's window. Z-buffer: the largest value (nearest to the
-    /// near face) wins; empty pixels are 0 and every point value is > 0.
-    #[inline(always)]
-    fn splat(&self, plane: &mut [f32], r: f32, c: f32, d: f32) -> bool {
-        // `as usize` truncates, which is ⌊·⌋ here because all three are ≥ 0.
-        let inside = r >= 0.0 && r < self.h && c >= 0.0 && c < self.w && d >= 0.0 && d < self.d;
-        if !inside {
-            return false;
-        }
-        let idx = (r as usize) * self.w_cells + c as usize;
-        let depth = if self.quantize {
-            (d as usize) as f32
-        } else {
-            d
-        };
-        let value = (self.d - depth) * self.inv_d;
-        match plane.get_mut(idx) {
-            Some(px) => {
-                if value > *px {
-                    *px = value;
-                }
-                true
-            }
-            None => false,
-        }
+/// ⌊v⌋ as an index for `0 ≤ v ≤ n`, clamped to `n − 1`: `N/2 + g` can round up to exactly
+/// `n` when `|g|` is just below `N/2`.
+#[inline(always)]
+fn cell(v: f32, last: i32) -> usize {
+    (v as i32).min(last) as usize
+}
+
+/// Z-buffer: the largest value (nearest to the near face) wins. Empty pixels are 0 and
+/// every point value is > 0.
+#[inline(always)]
+fn splat(plane: &mut [f32], index: usize, value: f32) {
+    if let Some(px) = plane.get_mut(index) {
+        // Compiles to `maxss` (no branch, no NaN handling: both are finite here).
+        *px = if value > *px { value } else { *px };
     }
 }
 
@@ -98,38 +81,80 @@ pub(crate) fn project_frame(
         .split_at_mut_checked(cfg.plane_len())
         .ok_or(Error::BufferSize)?;
 
-    let grid = Grid {
-        h: cfg.plane_h as f32,
-        w: cfg.plane_w as f32,
-        d: cfg.depth_cells as f32,
-        w_cells: cfg.plane_w,
-        inv_d: 1.0 / cfg.depth_cells as f32,
-        quantize: cfg.quantize_depth,
+    let stats = if cfg.quantize_depth {
+        project_points::<true>(cfg, points, scale, [xy, xz, yz])
+    } else {
+        project_points::<false>(cfg, points, scale, [xy, xz, yz])
     };
+    Ok(stats)
+}
+
+/// The loop of [`project_frame`], specialized on depth quantization.
+fn project_points<const QUANTIZE: bool>(
+    cfg: &ProjectionConfig,
+    points: &[[f32; 3]],
+    scale: f32,
+    [xy, xz, yz]: [&mut [f32]; 3],
+) -> FrameStats {
+    let (h, w, d) = (
+        cfg.plane_h as f32,
+        cfg.plane_w as f32,
+        cfg.depth_cells as f32,
+    );
+    let inv_d = 1.0 / d;
+    let (last_row, last_col) = (cfg.plane_h as i32 - 1, cfg.plane_w as i32 - 1);
+    let w_cells = cfg.plane_w;
+    let (half_h, half_w, half_d) = (h * 0.5, w * 0.5, d * 0.5);
     // g_a = q_f · (p_a / s − c_a) = p_a · k − q_f · c_a   (eq. 4 with the normalization)
     let k = cfg.q_f / scale;
     let [ox, oy, oz] = cfg.centre.map(|c| c * cfg.q_f);
-    let (half_h, half_w, half_d) = (grid.h * 0.5, grid.w * 0.5, grid.d * 0.5);
 
     let mut stats = FrameStats::default();
     for &[x, y, z] in points {
-        if !(x.is_finite() && y.is_finite() && z.is_finite()) {
-            stats.non_finite += 1;
+        let (gx, gy, gz) = (x * k - ox, y * k - oy, z * k - oz);
+        // Window test on the centred coordinates, |g| < N/2: one compare per axis and role.
+        // NaN and ±∞ fail every test, so no finite check is needed on this path.
+        let (ax, ay, az) = (gx.abs(), gy.abs(), gz.abs());
+        let (row_x, row_y) = (ax < half_h, ay < half_h);
+        let (col_y, col_z) = (ay < half_w, az < half_w);
+        // eq. 5, the roles of the table in `config`: rows x, x, y; columns y, z, z;
+        // depth z, y, x for the planes XY, XZ, YZ.
+        let in_xy = row_x & col_y & (az < half_d);
+        let in_xz = row_x & col_z & (ay < half_d);
+        let in_yz = row_y & col_z & (ax < half_d);
+        if !(in_xy | in_xz | in_yz) {
+            let finite = x.is_finite() & y.is_finite() & z.is_finite();
+            stats.non_finite += u32::from(!finite);
+            stats.outside_window += u32::from(finite);
             continue;
         }
-        let (gx, gy, gz) = (x * k - ox, y * k - oy, z * k - oz);
-        // eq. 5: rows/columns/depth per plane, see the table in `config`.
-        let in_xy = grid.splat(xy, gx + half_h, gy + half_w, gz + half_d);
-        let in_xz = grid.splat(xz, gx + half_h, gz + half_w, gy + half_d);
-        let in_yz = grid.splat(yz, gy + half_h, gz + half_w, gx + half_d);
-        stats.plane_hits[0] += u32::from(in_xy);
-        stats.plane_hits[1] += u32::from(in_xz);
-        stats.plane_hits[2] += u32::from(in_yz);
-        if in_xy || in_xz || in_yz {
-            stats.used += 1;
+        stats.used += 1;
+        // Rows and columns shared by two planes are converted once, and only where their
+        // test passed (elsewhere the value is out of range).
+        let rx = if row_x {
+            cell(gx + half_h, last_row) * w_cells
         } else {
-            stats.outside_window += 1;
+            0
+        };
+        let cz = if col_z {
+            cell(gz + half_w, last_col)
+        } else {
+            0
+        };
+        if in_xy {
+            stats.plane_hits[0] += 1;
+            let cy = cell(gy + half_w, last_col);
+            splat(xy, rx + cy, value::<QUANTIZE>(gz + half_d, d, inv_d));
+        }
+        if in_xz {
+            stats.plane_hits[1] += 1;
+            splat(xz, rx + cz, value::<QUANTIZE>(gy + half_d, d, inv_d));
+        }
+        if in_yz {
+            stats.plane_hits[2] += 1;
+            let ry = cell(gy + half_h, last_row) * w_cells;
+            splat(yz, ry + cz, value::<QUANTIZE>(gx + half_d, d, inv_d));
         }
     }
-    Ok(stats)
+    stats
 }
