@@ -11,6 +11,34 @@
 //!   denied in this crate; every failure is an [`Error`], which maps 1:1 onto C codes.
 //! * No std unless a feature asks for it (`std`, on by default for host builds).
 //! * Math through `libm` (nalgebra's `libm-force`), so std and no_std builds agree bit for bit.
+//!
+//! # One frame, end to end (the network step comes with the engine)
+//!
+//! ```
+//! use lidarpose_core::{PoseAccumulator, ProjectionConfig, Projector, RelativePose};
+//!
+//! let cfg = ProjectionConfig::default(); // the paper: 128 × 32 planes, q_f = 20, metric
+//! // Storage is the caller's: a static buffer on a flight target, a Vec here.
+//! let mut storage = vec![0.0f32; cfg.storage_len()];
+//! let mut projector = Projector::new(cfg, storage.as_mut_slice())?;
+//! let scan = [[0.5f32, 0.1, 0.2], [0.4, -0.2, 0.1], [f32::NAN, 0.0, 0.0]];
+//! projector.push(&scan)?; // first scan: no pair yet
+//! let report = projector.push(&scan)?;
+//! assert!(report.pair_ready);
+//! assert_eq!((report.stats.used, report.stats.non_finite), (2, 1));
+//!
+//! let mut input = vec![0.0f32; cfg.pair_len()]; // I_{k-1,k}, 6H × W: the network input
+//! projector.pair().ok_or(lidarpose_core::Error::NoValidPoints)?.copy_to(&mut input)?;
+//!
+//! // The network's 12 raw outputs (eq. 3): R column-major, not quite orthonormal, then T.
+//! let raw = [1.01, 0.0, 0.0, 0.0, 0.99, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.1];
+//! let relative = RelativePose::from_eq3(&raw)?; // R projected onto SO(3)
+//! let mut trajectory = PoseAccumulator::new(); // W = L(0)
+//! let w_t_l1 = trajectory.push(&relative);
+//! // The scene moved +0.1 m along z in the sensor frame: the sensor moved −0.1 m.
+//! assert!((w_t_l1.translation.vector.z + 0.1).abs() < 1e-6);
+//! # Ok::<(), lidarpose_core::Error>(())
+//! ```
 #![cfg_attr(not(any(feature = "std", test)), no_std)]
 #![deny(
     clippy::unwrap_used,
