@@ -92,6 +92,12 @@ proptest! {
                         for &v in pair.older().iter().chain(pair.newer()) {
                             prop_assert!(v == 0.0 || (v > 0.0 && v <= 1.0), "pixel {}", v);
                         }
+                        // A plane that counted hits shows at least one, at most that many.
+                        for (plane, &hits) in planes(&cfg, pair.newer()).iter().zip(&s.plane_hits) {
+                            let lit = plane.iter().filter(|&&v| v > 0.0).count();
+                            prop_assert!(lit <= hits as usize && (hits == 0) == (lit == 0),
+                                "{} pixels lit for {} hits", lit, hits);
+                        }
                     }
                 }
                 Err(e) => {

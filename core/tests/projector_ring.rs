@@ -234,3 +234,41 @@ fn degenerate_scales_are_errors() {
     // 1e30 is finite: its range squared is formed in f64, so it does not overflow.
     assert!(p.push(&[[1e30, 0.0, 0.0]]).is_ok());
 }
+
+#[test]
+fn points_just_inside_the_window_edge_land_on_the_last_cell() {
+    // |g| is just below H/2 = 64, and g + 64 rounds up to exactly 128 in f32: the point is
+    // inside, so it must land in row 127 (not outside, not in the next row's pixel).
+    let cfg = ProjectionConfig {
+        q_f: 1.0,
+        plane_h: 128,
+        plane_w: 128,
+        depth_cells: 128,
+        ..ProjectionConfig::default()
+    };
+    let edge = f32::from_bits(64.0f32.to_bits() - 1);
+    assert_eq!(edge + 64.0, 128.0);
+    let mut p = Projector::with_owned_storage(cfg).unwrap();
+    for point in [[edge, 0.0, 0.0], [0.0, edge, 0.0], [0.0, 0.0, edge]] {
+        p.reset();
+        p.push(&[point]).unwrap();
+        let r = p.push(&[point]).unwrap();
+        assert_eq!(r.stats.plane_hits, [1, 1, 1], "{point:?}");
+        let frame = p.pair().unwrap().newer();
+        let lit: Vec<(usize, f32)> = frame
+            .iter()
+            .enumerate()
+            .filter(|(_, &v)| v > 0.0)
+            .map(|(i, &v)| (i, v))
+            .collect();
+        assert_eq!(lit.len(), 3, "one pixel per plane for {point:?}");
+        for (i, v) in lit {
+            let (plane, rest) = (i / cfg.plane_len(), i % cfg.plane_len());
+            let (row, col) = (rest / cfg.plane_w, rest % cfg.plane_w);
+            assert!(row == 64 || row == 127, "plane {plane} row {row}");
+            assert!(col == 64 || col == 127, "plane {plane} col {col}");
+            // On the far face the quantized depth is the last cell: value 1/D, not 0.
+            assert!(v >= 1.0 / 128.0);
+        }
+    }
+}

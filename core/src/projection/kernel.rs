@@ -38,17 +38,23 @@ impl FrameStats {
 
 /// Pixel value of a point `d` cells behind the near face (`0 ≤ d ≤ D`): `(D − d_q) / D`,
 /// with `d_q = ⌊d⌋` when `QUANTIZE` (eq. 4 applied to the depth too) and `d_q = d` otherwise.
+/// Always > 0, also where f32 rounding puts `d` exactly on the far face, so that a point
+/// that landed can never look like an empty pixel.
 #[inline(always)]
-fn value<const QUANTIZE: bool>(d: f32, depth: f32, inv_depth: f32) -> f32 {
-    let d = if QUANTIZE { (d as i32) as f32 } else { d };
-    (depth - d) * inv_depth
+fn value<const QUANTIZE: bool>(d: f32, depth: f32, inv_depth: f32, last_depth: i32) -> f32 {
+    if QUANTIZE {
+        let dq = (d as i32).clamp(0, last_depth) as f32;
+        (depth - dq) * inv_depth
+    } else {
+        ((depth - d) * inv_depth).max(f32::MIN_POSITIVE)
+    }
 }
 
-/// ⌊v⌋ as an index for `0 ≤ v ≤ n`, clamped to `n − 1`: `N/2 + g` can round up to exactly
-/// `n` when `|g|` is just below `N/2`.
+/// ⌊v⌋ as an index for `0 ≤ v ≤ n`, clamped to `[0, n − 1]`: `N/2 + g` can round up to
+/// exactly `n` when `|g|` is just below `N/2`.
 #[inline(always)]
 fn cell(v: f32, last: i32) -> usize {
-    (v as i32).min(last) as usize
+    (v as i32).clamp(0, last) as usize
 }
 
 /// Z-buffer: the largest value (nearest to the near face) wins. Empty pixels are 0 and
@@ -103,6 +109,7 @@ fn project_points<const QUANTIZE: bool>(
     );
     let inv_d = 1.0 / d;
     let (last_row, last_col) = (cfg.plane_h as i32 - 1, cfg.plane_w as i32 - 1);
+    let last_depth = cfg.depth_cells as i32 - 1;
     let w_cells = cfg.plane_w;
     let (half_h, half_w, half_d) = (h * 0.5, w * 0.5, d * 0.5);
     // g_a = q_f · (p_a / s − c_a) = p_a · k − q_f · c_a   (eq. 4 with the normalization)
@@ -144,16 +151,28 @@ fn project_points<const QUANTIZE: bool>(
         if in_xy {
             stats.plane_hits[0] += 1;
             let cy = cell(gy + half_w, last_col);
-            splat(xy, rx + cy, value::<QUANTIZE>(gz + half_d, d, inv_d));
+            splat(
+                xy,
+                rx + cy,
+                value::<QUANTIZE>(gz + half_d, d, inv_d, last_depth),
+            );
         }
         if in_xz {
             stats.plane_hits[1] += 1;
-            splat(xz, rx + cz, value::<QUANTIZE>(gy + half_d, d, inv_d));
+            splat(
+                xz,
+                rx + cz,
+                value::<QUANTIZE>(gy + half_d, d, inv_d, last_depth),
+            );
         }
         if in_yz {
             stats.plane_hits[2] += 1;
             let ry = cell(gy + half_h, last_row) * w_cells;
-            splat(yz, ry + cz, value::<QUANTIZE>(gx + half_d, d, inv_d));
+            splat(
+                yz,
+                ry + cz,
+                value::<QUANTIZE>(gx + half_d, d, inv_d, last_depth),
+            );
         }
     }
     stats

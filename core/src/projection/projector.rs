@@ -131,7 +131,8 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Projector<B> {
         self.next_older = None;
     }
 
-    /// Counts of the most recent call, failed calls included.
+    /// Counts of the most recent call, failed calls included. A call that failed before
+    /// projecting (empty scan, no usable scale) counts only what it looked at.
     pub fn last_stats(&self) -> FrameStats {
         self.last_stats
     }
@@ -169,7 +170,14 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Projector<B> {
         let previous = self.next_older;
         let measured = match cfg.normalization {
             Normalization::Metric => 1.0,
-            Normalization::RangeScaled { .. } => median_range(points, &mut self.samples)?,
+            Normalization::RangeScaled { .. } => {
+                median_range(points, &mut self.samples).inspect_err(|e| {
+                    if *e == Error::NoValidPoints {
+                        // Every point considered was non-finite.
+                        self.last_stats.non_finite = counted.input - counted.over_capacity;
+                    }
+                })?
+            }
         };
         let own_scale = match (cfg.normalization, previous) {
             (Normalization::RangeScaled { hysteresis }, Some(p))
