@@ -1,0 +1,1 @@
+//! The lunar-landing simulator.
