@@ -1,1 +1,6 @@
 //! The lunar-landing simulator.
+
+pub mod raycast;
+pub mod terrain;
+
+pub use raycast::{Ray, Surface};
