@@ -37,7 +37,7 @@ pub(crate) fn data_lines(text: &str, skip_comments: bool) -> impl Iterator<Item 
     text.lines()
         .enumerate()
         .map(|(i, l)| (i + 1, l.trim()))
-        .filter(move |(_, l)| !l.is_empty() && !(skip_comments && l.starts_with('#')))
+        .filter(move |(_, l)| !(l.is_empty() || (skip_comments && l.starts_with('#'))))
 }
 
 /// The whitespace-separated fields of `line` as finite `f64`, exactly `expected` of them when
@@ -116,11 +116,6 @@ impl LineFile {
             .into_inner()
             .map_err(|e| IoError::io(&path, e.into_error()))?;
         file.sync_all().map_err(|e| IoError::io(&path, e))
-    }
-
-    /// The file's path.
-    pub(crate) fn path(&self) -> &Path {
-        &self.path
     }
 }
 

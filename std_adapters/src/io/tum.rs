@@ -11,8 +11,8 @@
 
 use super::text::{check_finite, data_lines, fmt_f64, parse_numbers, pose_values, read_text};
 use super::text::LineFile;
-use super::IoError;
-use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+use super::{unit_quaternion, IoError};
+use nalgebra::{Isometry3, Quaternion, Translation3};
 use std::path::Path;
 
 /// One TUM line (no newline): `t tx ty tz qx qy qz qw`, each number in the shortest form that
@@ -54,7 +54,7 @@ impl TumWriter {
 
 /// Reads a TUM trajectory: `(t, W_T_L)` for each line, in file order.
 ///
-/// The quaternion is normalized. A line without exactly 8 finite numbers, or with a zero
+/// The quaternion is normalized (kept bit for bit when it is unit already). A line without exactly 8 finite numbers, or with a zero
 /// quaternion, is an error with its line number.
 pub fn read_tum(path: &Path) -> Result<Vec<(f64, Isometry3<f64>)>, IoError> {
     let text = read_text(path)?;
@@ -62,18 +62,10 @@ pub fn read_tum(path: &Path) -> Result<Vec<(f64, Isometry3<f64>)>, IoError> {
         .map(|(n, line)| {
             let v = parse_numbers(path, n, line, Some(8))?;
             let q = Quaternion::new(v[7], v[4], v[5], v[6]);
-            let norm = q.norm();
-            if !(norm > 1e-12 && norm.is_finite()) {
-                return Err(IoError::malformed(
-                    path,
-                    n,
-                    format!("quaternion norm {norm:e} cannot be normalized"),
-                ));
-            }
-            let pose = Isometry3::from_parts(
-                Translation3::new(v[1], v[2], v[3]),
-                UnitQuaternion::from_quaternion(q),
-            );
+            let q = unit_quaternion(q).ok_or_else(|| {
+                IoError::malformed(path, n, "zero quaternion cannot be normalized")
+            })?;
+            let pose = Isometry3::from_parts(Translation3::new(v[1], v[2], v[3]), q);
             Ok((v[0], pose))
         })
         .collect()

@@ -1,6 +1,14 @@
-//! The lunar-landing simulator.
+//! The lunar-landing simulator: terrain, exact ray casting, the two sensors, trajectories
+//! and scans.
 
 pub mod raycast;
+pub mod scan;
+pub mod sensor;
 pub mod terrain;
+pub mod trajectory;
 
 pub use raycast::{Ray, Surface};
+pub use scan::{FlashImages, Scan, ScanPoint, Sensor, Simulator};
+pub use sensor::{Flash, Vlp16};
+pub use terrain::{LunarConfig, MockupConfig, Terrain};
+pub use trajectory::{Scenario, Trajectory};

@@ -1,5 +1,14 @@
-//! Terrain: DEMs, the lunar generator, and loading real heightmaps.
+//! Terrain: DEMs, nested multi-resolution terrain, the lunar and mock-up generators, and
+//! loading real heightmaps.
 
+pub mod craters;
 pub mod dem;
+pub mod lunar;
+pub mod mockup;
+pub mod nested;
+pub mod roughness;
 
 pub use dem::{Dem, DemError};
+pub use lunar::LunarConfig;
+pub use mockup::MockupConfig;
+pub use nested::Terrain;

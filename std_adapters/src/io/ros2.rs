@@ -1,0 +1,51 @@
+//! ROS 2 messages in CDR (see [`crate::io::cdr`]), hand-written for the two types that a
+//! lidarpose sequence needs:
+//!
+//! * `sensor_msgs/msg/PointCloud2`: [`PointCloud2Msg`], with [`PointCloud2Msg::from_xyzi`]
+//!   and the readers [`PointCloud2Msg::to_xyz`] / [`PointCloud2Msg::to_xyzi`];
+//! * `geometry_msgs/msg/PoseStamped`: [`PoseStampedMsg`].
+//!
+//! and their `ros2msg` schema texts for MCAP ([`POINTCLOUD2_SCHEMA`], [`POSE_STAMPED_SCHEMA`]).
+//!
+//! Time stamps are nanoseconds since the epoch as `u64`; on the wire they are
+//! `builtin_interfaces/Time {int32 sec, uint32 nanosec}`, so stamps from 2^31 s on (year
+//! 2038) cannot be encoded, and negative or non-normalized (`nanosec ≥ 1e9`) stamps are
+//! decode errors.
+
+mod point_cloud2;
+mod pose_stamped;
+mod schema;
+
+pub use point_cloud2::{PointCloud2Msg, PointField};
+pub use pose_stamped::PoseStampedMsg;
+pub use schema::{
+    POINTCLOUD2_SCHEMA, POINTCLOUD2_TYPE, POSE_STAMPED_SCHEMA, POSE_STAMPED_TYPE, SCHEMA_ENCODING,
+};
+
+use super::cdr::{CdrReader, CdrWriter};
+use super::IoError;
+
+const NS_PER_S: u64 = 1_000_000_000;
+
+/// Writes a `std_msgs/Header`.
+fn write_header(w: &mut CdrWriter, stamp_ns: u64, frame_id: &str) -> Result<(), IoError> {
+    let sec = i32::try_from(stamp_ns / NS_PER_S).map_err(|_| {
+        IoError::InvalidData(format!(
+            "stamp {stamp_ns} ns is past the int32 seconds of builtin_interfaces/Time"
+        ))
+    })?;
+    w.i32(sec);
+    w.u32((stamp_ns % NS_PER_S) as u32);
+    w.string(frame_id)
+}
+
+/// Reads a `std_msgs/Header`: `(stamp_ns, frame_id)`.
+fn read_header(r: &mut CdrReader<'_>) -> Result<(u64, String), IoError> {
+    let sec = r.i32()?;
+    let nanosec = r.u32()?;
+    let sec = u64::try_from(sec).map_err(|_| r.error(format!("negative stamp: {sec} s")))?;
+    if u64::from(nanosec) >= NS_PER_S {
+        return Err(r.error(format!("stamp nanosec {nanosec} ≥ 1e9")));
+    }
+    Ok((sec * NS_PER_S + u64::from(nanosec), r.string()?))
+}
