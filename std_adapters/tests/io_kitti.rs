@@ -2,8 +2,7 @@
 
 use lidarpose_std::io::kitti::{KittiCalib, KittiSequence, KittiSequenceWriter};
 use lidarpose_std::io::{
-    format_kitti_pose, read_kitti_poses, read_times, read_velodyne_bin, write_velodyne_bin,
-    IoError,
+    format_kitti_pose, read_kitti_poses, read_times, read_velodyne_bin, write_velodyne_bin, IoError,
 };
 use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 use std::path::PathBuf;
@@ -118,10 +117,7 @@ fn kitti_poses_round_trip() {
     let dir = scratch("poses_round_trip");
     let path = dir.join("poses.txt");
     let poses: Vec<_> = (0..20).map(pose).collect();
-    let text: String = poses
-        .iter()
-        .map(|p| format_kitti_pose(p) + "\n")
-        .collect();
+    let text: String = poses.iter().map(|p| format_kitti_pose(p) + "\n").collect();
     std::fs::write(&path, text).unwrap();
     let back = read_kitti_poses(&path).unwrap();
     assert_eq!(back.len(), poses.len());
@@ -195,8 +191,14 @@ fn times_read_and_reject_extra_fields() {
 fn calib() -> KittiCalib {
     KittiCalib {
         entries: vec![
-            ("P0".into(), vec![718.856, 0.0, 607.1928, 0.0, 0.0, 718.856, 185.2157, 0.0]),
-            ("Tr".into(), vec![4.276802385584e-04, -9.999672484946e-01, 1e-300]),
+            (
+                "P0".into(),
+                vec![718.856, 0.0, 607.1928, 0.0, 0.0, 718.856, 185.2157, 0.0],
+            ),
+            (
+                "Tr".into(),
+                vec![4.276802385584e-04, -9.999672484946e-01, 1e-300],
+            ),
             ("Empty".into(), vec![]),
         ],
     }
@@ -237,7 +239,10 @@ fn calib_round_trip_and_errors() {
     let non_finite = KittiCalib {
         entries: vec![("P0".into(), vec![f64::NAN])],
     };
-    assert!(matches!(non_finite.write(&path), Err(IoError::InvalidData(_))));
+    assert!(matches!(
+        non_finite.write(&path),
+        Err(IoError::InvalidData(_))
+    ));
 }
 
 #[test]
@@ -259,15 +264,20 @@ fn sequence_write_then_read() {
     assert_eq!(seq.times, times);
     assert_eq!(seq.calib.as_ref().unwrap(), &calib());
     let poses = seq.poses.as_ref().unwrap();
-    for i in 0..3 {
+    assert_eq!(poses.len(), 3);
+    for (i, p) in poses.iter().enumerate() {
         assert_eq!(seq.scan(i).unwrap(), points(10 + i));
-        assert_pose_close(&poses[i], &pose(i), 1e-15);
+        assert_pose_close(p, &pose(i), 1e-15);
     }
     assert!(matches!(seq.scan(3), Err(IoError::InvalidData(_))));
 
     // Never overwrite an existing sequence.
     let again = KittiSequenceWriter::create(&dir, &calib());
-    assert!(matches!(again, Err(IoError::Inconsistent { .. })), "{:?}", again.err());
+    assert!(
+        matches!(again, Err(IoError::Inconsistent { .. })),
+        "{:?}",
+        again.err()
+    );
     assert_eq!(KittiSequence::open(&dir).unwrap().len(), 3);
 
     // poses.txt is optional when reading.

@@ -66,7 +66,10 @@ fn writer_reader_round_trip_is_bit_exact() {
     }
     w.finish().unwrap();
     let text = std::fs::read_to_string(&path).unwrap();
-    assert!(text.starts_with("# timestamp tx ty tz qx qy qz qw\n"), "{text}");
+    assert!(
+        text.starts_with("# timestamp tx ty tz qx qy qz qw\n"),
+        "{text}"
+    );
     let back = read_tum(&path).unwrap();
     assert_eq!(back.len(), 50);
     for (i, (t, p)) in back.iter().enumerate() {
@@ -145,12 +148,20 @@ fn check_real(path: &Path, count: usize, first: [f64; 8], last_t: f64, repeats: 
     assert_eq!(traj.len(), count);
     let (t0, p0) = &traj[0];
     assert_eq!(*t0, first[0]);
-    assert_eq!(p0.translation.vector, Vector3::new(first[1], first[2], first[3]));
+    assert_eq!(
+        p0.translation.vector,
+        Vector3::new(first[1], first[2], first[3])
+    );
     let q = Quaternion::new(first[7], first[4], first[5], first[6]).normalize();
     assert!((p0.rotation.coords - q.coords).norm() < 1e-15);
     assert_eq!(traj[count - 1].0, last_t);
     for w in traj.windows(2) {
-        assert!(w[1].0 >= w[0].0, "stamps decrease: {} then {}", w[0].0, w[1].0);
+        assert!(
+            w[1].0 >= w[0].0,
+            "stamps decrease: {} then {}",
+            w[0].0,
+            w[1].0
+        );
     }
     let equal = traj.windows(2).filter(|w| w[1].0 == w[0].0).count();
     assert_eq!(equal, repeats);
@@ -177,7 +188,9 @@ fn real_tum_fr1_xyz_groundtruth() {
 
 #[test]
 fn real_tum_fr2_desk_groundtruth() {
-    let Some(path) = fixture(FR2_DESK) else { return };
+    let Some(path) = fixture(FR2_DESK) else {
+        return;
+    };
     let first = [
         1311868163.8697,
         -0.1357,

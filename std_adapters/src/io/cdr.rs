@@ -84,7 +84,9 @@ impl CdrWriter {
     /// A `string`. Fails for a string holding a NUL (ROS 2 strings end at the first NUL).
     pub fn string(&mut self, s: &str) -> Result<(), IoError> {
         if s.contains('\0') {
-            return Err(IoError::InvalidData(format!("CDR string {s:?} holds a NUL")));
+            return Err(IoError::InvalidData(format!(
+                "CDR string {s:?} holds a NUL"
+            )));
         }
         self.seq_len(s.len() + 1)?;
         self.buf.extend_from_slice(s.as_bytes());

@@ -89,7 +89,13 @@ impl SequenceMcapWriter {
             pose: *pose,
         };
         let data = msg.encode()?;
-        self.write_message(topic, POSE_STAMPED_TYPE, POSE_STAMPED_SCHEMA, stamp_ns, &data)
+        self.write_message(
+            topic,
+            POSE_STAMPED_TYPE,
+            POSE_STAMPED_SCHEMA,
+            stamp_ns,
+            &data,
+        )
     }
 
     /// Number of messages written so far.

@@ -51,7 +51,11 @@ pub(crate) fn parse_numbers(
     let mut out = Vec::with_capacity(expected.unwrap_or(8));
     for (i, field) in line.split_whitespace().enumerate() {
         let v: f64 = field.parse().map_err(|_| {
-            IoError::malformed(path, line_no, format!("field {}: `{field}` is not a number", i + 1))
+            IoError::malformed(
+                path,
+                line_no,
+                format!("field {}: `{field}` is not a number", i + 1),
+            )
         })?;
         if !v.is_finite() {
             return Err(IoError::malformed(

@@ -9,8 +9,8 @@
 //! with the time in seconds, the translation of `W_T_L` in metres and its rotation as a
 //! Hamilton quaternion, scalar last. Lines starting with `#` and blank lines are skipped.
 
-use super::text::{check_finite, data_lines, fmt_f64, parse_numbers, pose_values, read_text};
 use super::text::LineFile;
+use super::text::{check_finite, data_lines, fmt_f64, parse_numbers, pose_values, read_text};
 use super::{unit_quaternion, IoError};
 use nalgebra::{Isometry3, Quaternion, Translation3};
 use std::path::Path;

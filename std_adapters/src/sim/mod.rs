@@ -3,6 +3,7 @@
 
 pub mod raycast;
 pub mod scan;
+pub mod sequence;
 pub mod sensor;
 pub mod terrain;
 pub mod trajectory;

@@ -42,7 +42,10 @@ impl KittiSequenceWriter {
         std::fs::create_dir_all(&velodyne).map_err(|e| IoError::io(&velodyne, e))?;
         let mut entries = std::fs::read_dir(&velodyne).map_err(|e| IoError::io(&velodyne, e))?;
         if entries.next().is_some() {
-            return Err(IoError::inconsistent(&velodyne, "is not empty; not overwritten"));
+            return Err(IoError::inconsistent(
+                &velodyne,
+                "is not empty; not overwritten",
+            ));
         }
         calib.write(&dir.join("calib.txt"))?;
         Ok(KittiSequenceWriter {

@@ -67,11 +67,7 @@ impl PointCloud2Msg {
     /// An unorganized cloud (`height` 1) of `points` as `x y z intensity`, `FLOAT32` at offsets
     /// 0, 4, 8, 12, `point_step` 16, little-endian. `is_dense` is true when every coordinate
     /// is finite. Fails past `u32` sizes.
-    pub fn from_xyzi(
-        stamp_ns: u64,
-        frame_id: &str,
-        points: &[[f32; 4]],
-    ) -> Result<Self, IoError> {
+    pub fn from_xyzi(stamp_ns: u64, frame_id: &str, points: &[[f32; 4]]) -> Result<Self, IoError> {
         let too_big = || IoError::InvalidData(format!("{} points", points.len()));
         let width = u32::try_from(points.len()).map_err(|_| too_big())?;
         let row_step = width.checked_mul(16).ok_or_else(too_big)?;
@@ -254,7 +250,9 @@ impl PointCloud2Msg {
         for r in 0..self.height as usize {
             let row = &self.data[r * self.row_step as usize..][..self.row_step as usize];
             for c in 0..self.width as usize {
-                out.push(f(&row[c * self.point_step as usize..][..self.point_step as usize]));
+                out.push(f(
+                    &row[c * self.point_step as usize..][..self.point_step as usize]
+                ));
             }
         }
         Ok(out)

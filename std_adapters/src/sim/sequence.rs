@@ -1,0 +1,228 @@
+//! One simulated sequence, written as a recorded one would be, plus the training tensors
+//! made by the core projector (the one implementation of the preprocessing).
+//!
+//! A sequence folder holds:
+//! * `velodyne/NNNNNN.bin`, `times.txt`, `poses.txt`, `calib.txt`: the KITTI layout
+//!   (`poses.txt`: `W_T_L(k)` with W = L(0), the convention of `lidarpose_core::pose`;
+//!   `calib.txt`: `Tr_body_sensor` (the mount `B_T_S`, 3 × 4 row-major) and
+//!   `Tr_terrain_world` (`T_T_L(0)`));
+//! * `poses_tum.txt`: the same poses, TUM format;
+//! * `sequence.mcap`: `/lidar/points` (`sensor_msgs/msg/PointCloud2`, frame `lidar`) and
+//!   `/ground_truth/pose` (`geometry_msgs/msg/PoseStamped`, frame `world` = L(0));
+//! * `tensors/`: `images.npy` f32 `[N, 1, 6H, W]` (the pair I_{k-1,k}), `targets.npy` f32
+//!   `[N, 12]` (the relative pose of eq. 1 in eq. 3 order, metres), `scales.npy` f32 `[N]`
+//!   (the pair's normalization scale: divide the translation by it for a range-scaled model)
+//!   and `frames.npy` i64 `[N]` (the index k of the newer frame).
+
+use super::scan::{Scan, Sensor, Simulator};
+use super::terrain::Terrain;
+use super::trajectory::Trajectory;
+use crate::io::{KittiCalib, KittiSequenceWriter, SequenceMcapWriter, TumWriter};
+use crate::io::IoError;
+use lidarpose_core::{Error as CoreError, ProjectionConfig, Projector, RelativePose};
+use nalgebra::Isometry3;
+use npyz::WriterBuilder;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::fs;
+use std::io::BufWriter;
+use std::path::Path;
+use thiserror::Error;
+
+/// What a sequence run can fail on.
+#[derive(Debug, Error)]
+pub enum SequenceError {
+    /// Writing an output failed.
+    #[error(transparent)]
+    Io(#[from] IoError),
+    /// Writing a tensor failed.
+    #[error("writing {path}: {source}")]
+    Npy {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The projector refused its configuration.
+    #[error("projection: {0}")]
+    Projection(CoreError),
+}
+
+/// Which outputs to write.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SequenceOutputs {
+    /// The KITTI folder and TUM poses.
+    pub kitti: bool,
+    /// The MCAP recording.
+    pub mcap: bool,
+    /// Training tensors made with this projection, if any.
+    pub tensors: Option<ProjectionConfig>,
+}
+
+/// What was written.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct SequenceSummary {
+    /// Scans simulated.
+    pub frames: usize,
+    /// Training pairs written.
+    pub pairs: usize,
+    /// Points in all scans.
+    pub points: usize,
+    /// Scans the projector refused (no point in its window): no pair across them.
+    pub refused: usize,
+    /// Ground-truth path length, metres.
+    pub path_length: f64,
+}
+
+/// Simulates `trajectory` over `terrain` with `sensor` (noise from `seed`) and writes the
+/// chosen outputs under `dir`. `progress` is called after each frame.
+pub fn run_sequence(
+    terrain: &Terrain,
+    sensor: Sensor,
+    trajectory: &Trajectory,
+    seed: u64,
+    dir: &Path,
+    outputs: &SequenceOutputs,
+    mut progress: impl FnMut(usize, usize),
+) -> Result<SequenceSummary, SequenceError> {
+    fs::create_dir_all(dir).map_err(|e| IoError::io(dir, e))?;
+    let mount = sensor.mount();
+    let rate = sensor.rate_hz();
+    let sim = Simulator::new(terrain, sensor, mount, true, seed);
+    let frames = (trajectory.duration() * rate).floor() as usize;
+    let t_t_l0 = sim.sensor_pose(trajectory, 0.0);
+    let mut kitti = None;
+    let mut tum = None;
+    if outputs.kitti {
+        let calib = KittiCalib {
+            entries: vec![
+                ("Tr_body_sensor".into(), pose_3x4(&mount)),
+                ("Tr_terrain_world".into(), pose_3x4(&t_t_l0)),
+            ],
+        };
+        kitti = Some(KittiSequenceWriter::create(dir, &calib)?);
+        tum = Some(TumWriter::create(&dir.join("poses_tum.txt"))?);
+    }
+    let mut mcap = if outputs.mcap { Some(SequenceMcapWriter::create(&dir.join("sequence.mcap"))?) } else { None };
+    let mut tensors = match outputs.tensors {
+        Some(cfg) => Some(Tensors::new(cfg).map_err(SequenceError::Projection)?),
+        None => None,
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut summary = SequenceSummary { frames, pairs: 0, points: 0, refused: 0, path_length: 0.0 };
+    let mut previous: Option<Isometry3<f64>> = None;
+    for k in 0..frames {
+        let stamp = k as f64 / rate;
+        let scan = sim.scan(trajectory, stamp, &mut rng);
+        let w_t_l = t_t_l0.inverse() * scan.pose;
+        let xyzi: Vec<[f32; 4]> = scan.points.iter().map(|p| [p.xyz[0], p.xyz[1], p.xyz[2], p.intensity]).collect();
+        summary.points += xyzi.len();
+        if let (Some(w), Some(t)) = (kitti.as_mut(), tum.as_mut()) {
+            w.push(stamp, &xyzi, &w_t_l)?;
+            t.push(stamp, &w_t_l)?;
+        }
+        if let Some(m) = mcap.as_mut() {
+            let ns = (stamp * 1e9).round() as u64;
+            m.write_cloud("/lidar/points", ns, "lidar", &xyzi)?;
+            m.write_pose("/ground_truth/pose", ns, "world", &w_t_l)?;
+        }
+        if let Some(p) = previous {
+            summary.path_length += (w_t_l.translation.vector - p.translation.vector).norm();
+        }
+        if let Some(t) = tensors.as_mut() {
+            match t.push(&scan, previous.as_ref(), &w_t_l, k) {
+                Ok(paired) => summary.pairs += usize::from(paired),
+                Err(_) => summary.refused += 1,
+            }
+        }
+        previous = Some(w_t_l);
+        progress(k + 1, frames);
+    }
+    if let Some(w) = kitti {
+        w.finish()?;
+    }
+    if let Some(t) = tum {
+        t.finish()?;
+    }
+    if let Some(m) = mcap {
+        m.finish()?;
+    }
+    if let Some(t) = tensors {
+        t.write(&dir.join("tensors"))?;
+    }
+    Ok(summary)
+}
+
+/// A pose as the 12 values of a 3 × 4 `[R | t]`, row-major.
+fn pose_3x4(pose: &Isometry3<f64>) -> Vec<f64> {
+    let m = pose.to_homogeneous();
+    (0..3).flat_map(|r| (0..4).map(move |c| (r, c))).map(|(r, c)| m[(r, c)]).collect()
+}
+
+/// The training tensors of one sequence, kept in memory until written.
+struct Tensors {
+    projector: Projector<Vec<f32>>,
+    cfg: ProjectionConfig,
+    images: Vec<f32>,
+    targets: Vec<f32>,
+    scales: Vec<f32>,
+    frames: Vec<i64>,
+    /// Pose of the last scan the projector accepted.
+    last_good: Option<Isometry3<f64>>,
+}
+
+impl Tensors {
+    fn new(cfg: ProjectionConfig) -> Result<Self, CoreError> {
+        Ok(Tensors {
+            projector: Projector::with_owned_storage(cfg)?,
+            cfg,
+            images: Vec::new(),
+            targets: Vec::new(),
+            scales: Vec::new(),
+            frames: Vec::new(),
+            last_good: None,
+        })
+    }
+
+    /// Projects the scan; returns whether a pair was made.
+    fn push(&mut self, scan: &Scan, _previous: Option<&Isometry3<f64>>, w_t_l: &Isometry3<f64>, k: usize) -> Result<bool, CoreError> {
+        let xyz: Vec<[f32; 3]> = scan.points.iter().map(|p| p.xyz).collect();
+        let report = self.projector.push(&xyz)?;
+        let older = self.last_good.replace(*w_t_l);
+        let (Some(older), Some(pair)) = (older, self.projector.pair()) else {
+            return Ok(false);
+        };
+        let start = self.images.len();
+        self.images.resize(start + self.cfg.pair_len(), 0.0);
+        pair.copy_to(&mut self.images[start..])?;
+        self.targets.extend(RelativePose::between(&older, w_t_l).to_eq3());
+        self.scales.push(report.pair_scale);
+        self.frames.push(k as i64);
+        Ok(true)
+    }
+
+    fn write(&self, dir: &Path) -> Result<(), SequenceError> {
+        fs::create_dir_all(dir).map_err(|e| IoError::io(dir, e))?;
+        let n = self.scales.len() as u64;
+        let (h6, w) = (6 * self.cfg.plane_h as u64, self.cfg.plane_w as u64);
+        write_npy(&dir.join("images.npy"), &[n, 1, h6, w], &self.images)?;
+        write_npy(&dir.join("targets.npy"), &[n, 12], &self.targets)?;
+        write_npy(&dir.join("scales.npy"), &[n], &self.scales)?;
+        write_npy(&dir.join("frames.npy"), &[n], &self.frames)?;
+        Ok(())
+    }
+}
+
+/// Writes `data` as a little-endian `.npy` of `shape`.
+fn write_npy<T: npyz::AutoSerialize + Copy>(path: &Path, shape: &[u64], data: &[T]) -> Result<(), SequenceError> {
+    let err = |source| SequenceError::Npy { path: path.display().to_string(), source };
+    let file = fs::File::create(path).map_err(err)?;
+    let mut writer = npyz::WriteOptions::new()
+        .default_dtype()
+        .shape(shape)
+        .writer(BufWriter::new(file))
+        .begin_nd()
+        .map_err(err)?;
+    writer.extend(data.iter().copied()).map_err(err)?;
+    writer.finish().map_err(err)
+}
