@@ -2,6 +2,7 @@
 //! and scans.
 
 pub mod raycast;
+pub mod render;
 pub mod scan;
 pub mod sequence;
 pub mod sensor;

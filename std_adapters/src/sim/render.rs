@@ -1,0 +1,1 @@
+//! PNG pictures of terrains and scans (filled in by the render work).
