@@ -6,8 +6,16 @@ fn main() {
     println!("lunar generated in {:.2} s", t.elapsed().as_secs_f64());
     let mock = MockupConfig::default().generate(1).unwrap();
     for (terrain, scenario, sensor) in [
-        (&lunar, Scenario::LunarDescent, Sensor::Flash(Flash::default())),
-        (&mock, Scenario::DroneMockup, Sensor::Vlp16(Vlp16::default())),
+        (
+            &lunar,
+            Scenario::LunarDescent,
+            Sensor::Flash(Flash::default()),
+        ),
+        (
+            &mock,
+            Scenario::DroneMockup,
+            Sensor::Vlp16(Vlp16::default()),
+        ),
     ] {
         let traj = Trajectory::random(scenario, 3);
         let mount = sensor.mount();
@@ -19,7 +27,15 @@ fn main() {
             let scan = sim.scan(&traj, stamp, &mut rng);
             let dt = t.elapsed().as_secs_f64();
             let p = scan.pose.translation.vector;
-            println!("{:?} t={stamp:.1}: {} pts in {:.1} ms, sensor at ({:.1},{:.1},{:.2})", scenario, scan.points.len(), dt * 1e3, p.x, p.y, p.z);
+            println!(
+                "{:?} t={stamp:.1}: {} pts in {:.1} ms, sensor at ({:.1},{:.1},{:.2})",
+                scenario,
+                scan.points.len(),
+                dt * 1e3,
+                p.x,
+                p.y,
+                p.z
+            );
         }
     }
 }

@@ -27,7 +27,11 @@ fn check(surface: &Surface, z: impl Fn(f64, f64) -> f64, n: usize, tol: f64) -> 
             (ty + rng.random_range(-10.0..10.0)).clamp(y0, y1),
             surface.z_max() + rng.random_range(0.5..30.0),
         ];
-        let dir = unit([target[0] - origin[0], target[1] - origin[1], target[2] - origin[2]]);
+        let dir = unit([
+            target[0] - origin[0],
+            target[1] - origin[1],
+            target[2] - origin[2],
+        ]);
         let ray = Ray { origin, dir };
         let Some(t) = surface.cast(&ray, 0.0, 1e4) else {
             panic!("a ray aimed at the surface missed it: {ray:?}");
@@ -39,7 +43,10 @@ fn check(surface: &Surface, z: impl Fn(f64, f64) -> f64, n: usize, tol: f64) -> 
         for k in 1..20 {
             let q = ray.at(t * k as f64 / 20.0);
             if surface.dem().contains(q[0], q[1]) {
-                assert!(q[2] >= z(q[0], q[1]) - tol, "the ray was below the surface before the hit");
+                assert!(
+                    q[2] >= z(q[0], q[1]) - tol,
+                    "the ray was below the surface before the hit"
+                );
             }
         }
     }
@@ -71,21 +78,36 @@ fn grazing_and_vertical_rays() {
     let dem = Dem::from_fn(101, 101, 1.0, [0.0, 0.0], z).unwrap();
     let surface = Surface::new(dem);
     // Straight down.
-    let ray = Ray { origin: [50.25, 50.75, 10.0], dir: [0.0, 0.0, -1.0] };
+    let ray = Ray {
+        origin: [50.25, 50.75, 10.0],
+        dir: [0.0, 0.0, -1.0],
+    };
     let t = surface.cast(&ray, 0.0, 100.0).unwrap();
     // Heights are stored as f32: 1e-6 m is their rounding at this height.
     assert!((ray.at(t)[2] - 0.5025).abs() < 1e-6);
     // Nearly horizontal, along a grid line.
-    let ray = Ray { origin: [0.0, 30.0, 1.0], dir: unit([1.0, 0.0, -0.001]) };
+    let ray = Ray {
+        origin: [0.0, 30.0, 1.0],
+        dir: unit([1.0, 0.0, -0.001]),
+    };
     let t = surface.cast(&ray, 0.0, 1e3).unwrap();
     let p = ray.at(t);
     assert!((p[2] - z(p[0], p[1])).abs() < 1e-6);
     // Pointing up, or off the DEM: no hit.
-    let up = Ray { origin: [50.0, 50.0, 10.0], dir: [0.0, 0.0, 1.0] };
+    let up = Ray {
+        origin: [50.0, 50.0, 10.0],
+        dir: [0.0, 0.0, 1.0],
+    };
     assert!(surface.cast(&up, 0.0, 100.0).is_none());
-    let away = Ray { origin: [-5.0, 50.0, 10.0], dir: unit([-1.0, 0.0, -0.1]) };
+    let away = Ray {
+        origin: [-5.0, 50.0, 10.0],
+        dir: unit([-1.0, 0.0, -0.1]),
+    };
     assert!(surface.cast(&away, 0.0, 1e3).is_none());
     // t_max shorter than the distance to the ground: no hit.
-    let short = Ray { origin: [50.0, 50.0, 10.0], dir: [0.0, 0.0, -1.0] };
+    let short = Ray {
+        origin: [50.0, 50.0, 10.0],
+        dir: [0.0, 0.0, -1.0],
+    };
     assert!(surface.cast(&short, 0.0, 5.0).is_none());
 }

@@ -13,8 +13,16 @@ use rand_chacha::ChaCha8Rng;
 fn small_lunar() -> LunarConfig {
     let mut cfg = LunarConfig::default();
     cfg.levels.truncate(2);
-    cfg.levels[0] = LevelConfig { size: 6000.0, spacing: 8.0, ..cfg.levels[0].clone() };
-    cfg.levels[1] = LevelConfig { size: 300.0, spacing: 0.5, ..cfg.levels[1].clone() };
+    cfg.levels[0] = LevelConfig {
+        size: 6000.0,
+        spacing: 8.0,
+        ..cfg.levels[0].clone()
+    };
+    cfg.levels[1] = LevelConfig {
+        size: 300.0,
+        spacing: 0.5,
+        ..cfg.levels[1].clone()
+    };
     cfg
 }
 
@@ -28,16 +36,25 @@ fn points_lie_on_terrain(terrain: &Terrain, scenario: Scenario, sensor: Sensor) 
     let mut checked = 0;
     for frac in [0.0, 0.3, 0.7, 0.98] {
         let scan = sim.scan(&trajectory, frac * trajectory.duration(), &mut rng);
-        assert!(scan.points.len() > 1000, "{scenario:?} at {frac}: {} points", scan.points.len());
+        assert!(
+            scan.points.len() > 1000,
+            "{scenario:?} at {frac}: {} points",
+            scan.points.len()
+        );
         let mut worst = 0.0f64;
         for p in &scan.points {
             let pose = sim.sensor_pose(&trajectory, scan.stamp + p.time as f64);
             let w = pose * Point3::new(p.xyz[0] as f64, p.xyz[1] as f64, p.xyz[2] as f64);
-            let z = terrain.height(w.x, w.y).expect("the point lies over the terrain");
+            let z = terrain
+                .height(w.x, w.y)
+                .expect("the point lies over the terrain");
             worst = worst.max((w.z - z).abs());
             checked += 1;
         }
-        assert!(worst <= 1e-3, "{scenario:?} at {frac}: a point is {worst} m off the terrain");
+        assert!(
+            worst <= 1e-3,
+            "{scenario:?} at {frac}: a point is {worst} m off the terrain"
+        );
     }
     assert!(checked > 10_000);
 }
@@ -45,20 +62,31 @@ fn points_lie_on_terrain(terrain: &Terrain, scenario: Scenario, sensor: Sensor) 
 #[test]
 fn lunar_flash_points_lie_on_the_dem() {
     let terrain = small_lunar().generate(5).unwrap();
-    points_lie_on_terrain(&terrain, Scenario::LunarDescent, Sensor::Flash(Flash::default()));
+    points_lie_on_terrain(
+        &terrain,
+        Scenario::LunarDescent,
+        Sensor::Flash(Flash::default()),
+    );
 }
 
 #[test]
 fn drone_vlp16_points_lie_on_the_dem_despite_motion_distortion() {
     let terrain = MockupConfig::default().generate(5).unwrap();
-    let tilted = Vlp16 { tilt_deg: 15.0, ..Vlp16::default() };
+    let tilted = Vlp16 {
+        tilt_deg: 15.0,
+        ..Vlp16::default()
+    };
     points_lie_on_terrain(&terrain, Scenario::DroneMockup, Sensor::Vlp16(tilted));
 }
 
 #[test]
 fn same_seed_same_bytes_other_seed_other_bytes() {
     let cfg = small_lunar();
-    let (a, b, c) = (cfg.generate(9).unwrap(), cfg.generate(9).unwrap(), cfg.generate(10).unwrap());
+    let (a, b, c) = (
+        cfg.generate(9).unwrap(),
+        cfg.generate(9).unwrap(),
+        cfg.generate(10).unwrap(),
+    );
     for (la, lb) in a.levels().iter().zip(b.levels()) {
         assert_eq!(la.dem().heights(), lb.dem().heights());
     }
@@ -74,29 +102,64 @@ fn same_seed_same_bytes_other_seed_other_bytes() {
     assert!(sa == sb, "the same seed gave different scans");
     let m1 = MockupConfig::default().generate(2).unwrap();
     let m2 = MockupConfig::default().generate(2).unwrap();
-    assert_eq!(m1.levels()[1].dem().heights(), m2.levels()[1].dem().heights());
+    assert_eq!(
+        m1.levels()[1].dem().heights(),
+        m2.levels()[1].dem().heights()
+    );
 }
 
 #[test]
 fn crater_size_frequency_exponent_is_recovered_within_10_percent() {
     for exponent in [1.8, 2.0, 2.5] {
-        let field = CraterField { d_min: 5.0, d_max: 500.0, exponent, per_km2: 2000.0 };
-        let craters = field.sample([0.0, 3000.0, 0.0, 3000.0], &mut ChaCha8Rng::seed_from_u64(1));
+        let field = CraterField {
+            d_min: 5.0,
+            d_max: 500.0,
+            exponent,
+            per_km2: 2000.0,
+        };
+        let craters = field.sample(
+            [0.0, 3000.0, 0.0, 3000.0],
+            &mut ChaCha8Rng::seed_from_u64(1),
+        );
         let d: Vec<f64> = craters.iter().map(|c| c.diameter).collect();
         assert!(d.len() > 10_000);
         let fitted = fit_exponent(&d, field.d_min, field.d_max).unwrap();
-        assert!((fitted / exponent - 1.0).abs() < 0.1, "configured {exponent}, fitted {fitted}");
+        assert!(
+            (fitted / exponent - 1.0).abs() < 0.1,
+            "configured {exponent}, fitted {fitted}"
+        );
     }
 }
 
 #[test]
 fn crater_profile_has_bowl_rim_and_ejecta() {
-    let fresh = lidarpose_std::sim::terrain::craters::Crater { centre: [0.0, 0.0], diameter: 100.0, degradation: 0.0 };
-    let old = lidarpose_std::sim::terrain::craters::Crater { degradation: 1.0, ..fresh };
-    assert!((fresh.profile(0.0) + 20.0).abs() < 1e-9, "fresh depth is 0.2 D");
+    let fresh = lidarpose_std::sim::terrain::craters::Crater {
+        centre: [0.0, 0.0],
+        diameter: 100.0,
+        degradation: 0.0,
+    };
+    let old = lidarpose_std::sim::terrain::craters::Crater {
+        degradation: 1.0,
+        ..fresh
+    };
+    assert!(
+        (fresh.profile(0.0) + 20.0).abs() < 1e-9,
+        "fresh depth is 0.2 D"
+    );
     assert!(fresh.profile(50.0) > 3.0, "raised rim");
-    assert!(fresh.profile(75.0) > 0.0 && fresh.profile(75.0) < fresh.profile(50.0), "ejecta falls off");
+    assert!(
+        fresh.profile(75.0) > 0.0 && fresh.profile(75.0) < fresh.profile(50.0),
+        "ejecta falls off"
+    );
     assert_eq!(fresh.profile(150.0), 0.0);
-    assert!(old.profile(0.0) > 0.5 * fresh.profile(0.0) && old.profile(0.0) < 0.0, "degraded: shallower");
-    let _ = Roughness { amplitude: 1.0, wavelength: 1.0, octaves: 1, hurst: 0.5 };
+    assert!(
+        old.profile(0.0) > 0.5 * fresh.profile(0.0) && old.profile(0.0) < 0.0,
+        "degraded: shallower"
+    );
+    let _ = Roughness {
+        amplitude: 1.0,
+        wavelength: 1.0,
+        octaves: 1,
+        hurst: 0.5,
+    };
 }

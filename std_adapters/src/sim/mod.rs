@@ -1,11 +1,12 @@
 //! The lunar-landing simulator: terrain, exact ray casting, the two sensors, trajectories
 //! and scans.
 
+pub mod dataset;
 pub mod raycast;
 pub mod render;
 pub mod scan;
-pub mod sequence;
 pub mod sensor;
+pub mod sequence;
 pub mod terrain;
 pub mod trajectory;
 

@@ -98,7 +98,11 @@ impl Surface {
         // A ray that meets the DEM's box already below the surface came in through its side
         // (from under the terrain): the heightfield has no side walls, so that is no hit.
         let entry = ray.at(t);
-        if self.dem.height(entry[0], entry[1]).is_some_and(|z| entry[2] < z) {
+        if self
+            .dem
+            .height(entry[0], entry[1])
+            .is_some_and(|z| entry[2] < z)
+        {
             return None;
         }
         let top = self.levels.len() - 1;
@@ -119,7 +123,10 @@ impl Surface {
                 (f.max(0.0) as usize).min(lv.n[a] - 1)
             };
             let (ci, cj) = (node(0), node(1));
-            let lo = [origin[0] + ci as f64 * lv.size, origin[1] + cj as f64 * lv.size];
+            let lo = [
+                origin[0] + ci as f64 * lv.size,
+                origin[1] + cj as f64 * lv.size,
+            ];
             let exit = (0..2)
                 .map(|a| {
                     let d = ray.dir[a];
@@ -205,7 +212,9 @@ impl Surface {
             } else {
                 let q = -0.5 * (b1 + b1.signum() * disc.sqrt());
                 let (r1, r2) = (q / a2, if q != 0.0 { c0 / q } else { f64::INFINITY });
-                [r1.min(r2), r1.max(r2)].into_iter().find(|r| *r >= 0.0 && *r <= len)
+                [r1.min(r2), r1.max(r2)]
+                    .into_iter()
+                    .find(|r| *r >= 0.0 && *r <= len)
             }
         }?;
         if !(0.0..=len).contains(&root) {

@@ -114,13 +114,27 @@ pub struct Simulator<'a> {
 impl<'a> Simulator<'a> {
     /// A simulator; `noise = false` turns off range noise, dropouts and dead pixels (every
     /// beam that hits returns its exact range). The dead pixels are drawn from `seed`.
-    pub fn new(terrain: &'a Terrain, sensor: Sensor, mount: Isometry3<f64>, noise: bool, seed: u64) -> Self {
+    pub fn new(
+        terrain: &'a Terrain,
+        sensor: Sensor,
+        mount: Isometry3<f64>,
+        noise: bool,
+        seed: u64,
+    ) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xdead_beef);
         let dead = match &sensor {
-            Sensor::Flash(f) if noise => (0..sensor.beams()).map(|_| rng.random::<f64>() < f.dead_fraction).collect(),
+            Sensor::Flash(f) if noise => (0..sensor.beams())
+                .map(|_| rng.random::<f64>() < f.dead_fraction)
+                .collect(),
             _ => vec![false; sensor.beams()],
         };
-        Simulator { terrain, sensor, mount, noise, dead }
+        Simulator {
+            terrain,
+            sensor,
+            mount,
+            noise,
+            dead,
+        }
     }
 
     /// The sensor.
@@ -169,7 +183,12 @@ impl<'a> Simulator<'a> {
                 points.push(point(dir, range, cos_inc, ring, column, dt));
             }
         }
-        Scan { stamp, pose: self.sensor_pose(trajectory, stamp), points, images: None }
+        Scan {
+            stamp,
+            pose: self.sensor_pose(trajectory, stamp),
+            points,
+            images: None,
+        }
     }
 
     fn flash(&self, s: &Flash, trajectory: &Trajectory, stamp: f64, rng: &mut impl Rng) -> Scan {
@@ -177,7 +196,12 @@ impl<'a> Simulator<'a> {
         let [w, h] = s.size;
         let mut points = Vec::with_capacity(w * h);
         let nan = vec![f32::NAN; w * h];
-        let mut images = FlashImages { size: s.size, range: nan.clone(), slope_deg: nan.clone(), elevation_deg: nan };
+        let mut images = FlashImages {
+            size: s.size,
+            range: nan.clone(),
+            slope_deg: nan.clone(),
+            elevation_deg: nan,
+        };
         for v in 0..h {
             for u in 0..w {
                 let k = v * w + u;
@@ -201,14 +225,22 @@ impl<'a> Simulator<'a> {
                 points.push(point(dir, range, cos_inc, v, u, 0.0));
             }
         }
-        Scan { stamp, pose, points, images: Some(images) }
+        Scan {
+            stamp,
+            pose,
+            points,
+            images: Some(images),
+        }
     }
 
     /// Range along `dir` (sensor frame) from `pose`, and the cosine of the incidence angle.
     fn cast(&self, pose: &Isometry3<f64>, dir: [f64; 3], max_range: f64) -> Option<(f64, f64)> {
         let o = pose.translation.vector;
         let d = pose.rotation * Vector3::from(dir);
-        let ray = Ray { origin: [o.x, o.y, o.z], dir: [d.x, d.y, d.z] };
+        let ray = Ray {
+            origin: [o.x, o.y, o.z],
+            dir: [d.x, d.y, d.z],
+        };
         let t = self.terrain.cast(&ray, 0.0, max_range)?;
         let p = ray.at(t);
         let n = self.terrain.normal(p[0], p[1])?;
@@ -227,7 +259,14 @@ impl<'a> Simulator<'a> {
     }
 }
 
-fn point(dir: [f64; 3], range: f64, cos_inc: f64, ring: usize, column: usize, time: f64) -> ScanPoint {
+fn point(
+    dir: [f64; 3],
+    range: f64,
+    cos_inc: f64,
+    ring: usize,
+    column: usize,
+    time: f64,
+) -> ScanPoint {
     let p = Point3::from(Vector3::from(dir) * range);
     ScanPoint {
         xyz: [p.x as f32, p.y as f32, p.z as f32],

@@ -58,7 +58,12 @@ impl Vlp16 {
 
     /// Beam direction of (ring, column) in the sensor frame.
     pub fn direction(&self, ring: usize, column: usize) -> [f64; 3] {
-        let e = self.elevations_deg.get(ring).copied().unwrap_or(0.0).to_radians();
+        let e = self
+            .elevations_deg
+            .get(ring)
+            .copied()
+            .unwrap_or(0.0)
+            .to_radians();
         let a = (column as f64 * self.azimuth_step_deg).to_radians();
         [e.cos() * a.cos(), e.cos() * a.sin(), e.sin()]
     }
@@ -146,5 +151,8 @@ impl Flash {
 fn mount_with_tilt(axes: Matrix3<f64>, tilt_deg: f64) -> Isometry3<f64> {
     let tilt = Rotation3::from_axis_angle(&Vector3::y_axis(), -tilt_deg.to_radians());
     let r = tilt * Rotation3::from_matrix_unchecked(axes);
-    Isometry3::from_parts(Translation3::identity(), UnitQuaternion::from_rotation_matrix(&r))
+    Isometry3::from_parts(
+        Translation3::identity(),
+        UnitQuaternion::from_rotation_matrix(&r),
+    )
 }

@@ -17,8 +17,8 @@
 use super::scan::{Scan, Sensor, Simulator};
 use super::terrain::Terrain;
 use super::trajectory::Trajectory;
-use crate::io::{KittiCalib, KittiSequenceWriter, SequenceMcapWriter, TumWriter};
 use crate::io::IoError;
+use crate::io::{KittiCalib, KittiSequenceWriter, SequenceMcapWriter, TumWriter};
 use lidarpose_core::{Error as CoreError, ProjectionConfig, Projector, RelativePose};
 use nalgebra::Isometry3;
 use npyz::WriterBuilder;
@@ -51,8 +51,10 @@ pub enum SequenceError {
 /// Which outputs to write.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SequenceOutputs {
-    /// The KITTI folder and TUM poses.
+    /// The KITTI folder.
     pub kitti: bool,
+    /// The TUM poses.
+    pub tum: bool,
     /// The MCAP recording.
     pub mcap: bool,
     /// Training tensors made with this projection, if any.
@@ -92,7 +94,11 @@ pub fn run_sequence(
     let frames = (trajectory.duration() * rate).floor() as usize;
     let t_t_l0 = sim.sensor_pose(trajectory, 0.0);
     let mut kitti = None;
-    let mut tum = None;
+    let mut tum = if outputs.tum {
+        Some(TumWriter::create(&dir.join("poses_tum.txt"))?)
+    } else {
+        None
+    };
     if outputs.kitti {
         let calib = KittiCalib {
             entries: vec![
@@ -101,24 +107,39 @@ pub fn run_sequence(
             ],
         };
         kitti = Some(KittiSequenceWriter::create(dir, &calib)?);
-        tum = Some(TumWriter::create(&dir.join("poses_tum.txt"))?);
     }
-    let mut mcap = if outputs.mcap { Some(SequenceMcapWriter::create(&dir.join("sequence.mcap"))?) } else { None };
+    let mut mcap = if outputs.mcap {
+        Some(SequenceMcapWriter::create(&dir.join("sequence.mcap"))?)
+    } else {
+        None
+    };
     let mut tensors = match outputs.tensors {
         Some(cfg) => Some(Tensors::new(cfg).map_err(SequenceError::Projection)?),
         None => None,
     };
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut summary = SequenceSummary { frames, pairs: 0, points: 0, refused: 0, path_length: 0.0 };
+    let mut summary = SequenceSummary {
+        frames,
+        pairs: 0,
+        points: 0,
+        refused: 0,
+        path_length: 0.0,
+    };
     let mut previous: Option<Isometry3<f64>> = None;
     for k in 0..frames {
         let stamp = k as f64 / rate;
         let scan = sim.scan(trajectory, stamp, &mut rng);
         let w_t_l = t_t_l0.inverse() * scan.pose;
-        let xyzi: Vec<[f32; 4]> = scan.points.iter().map(|p| [p.xyz[0], p.xyz[1], p.xyz[2], p.intensity]).collect();
+        let xyzi: Vec<[f32; 4]> = scan
+            .points
+            .iter()
+            .map(|p| [p.xyz[0], p.xyz[1], p.xyz[2], p.intensity])
+            .collect();
         summary.points += xyzi.len();
-        if let (Some(w), Some(t)) = (kitti.as_mut(), tum.as_mut()) {
+        if let Some(w) = kitti.as_mut() {
             w.push(stamp, &xyzi, &w_t_l)?;
+        }
+        if let Some(t) = tum.as_mut() {
             t.push(stamp, &w_t_l)?;
         }
         if let Some(m) = mcap.as_mut() {
@@ -130,7 +151,7 @@ pub fn run_sequence(
             summary.path_length += (w_t_l.translation.vector - p.translation.vector).norm();
         }
         if let Some(t) = tensors.as_mut() {
-            match t.push(&scan, previous.as_ref(), &w_t_l, k) {
+            match t.push(&scan, &w_t_l, k) {
                 Ok(paired) => summary.pairs += usize::from(paired),
                 Err(_) => summary.refused += 1,
             }
@@ -156,7 +177,10 @@ pub fn run_sequence(
 /// A pose as the 12 values of a 3 × 4 `[R | t]`, row-major.
 fn pose_3x4(pose: &Isometry3<f64>) -> Vec<f64> {
     let m = pose.to_homogeneous();
-    (0..3).flat_map(|r| (0..4).map(move |c| (r, c))).map(|(r, c)| m[(r, c)]).collect()
+    (0..3)
+        .flat_map(|r| (0..4).map(move |c| (r, c)))
+        .map(|(r, c)| m[(r, c)])
+        .collect()
 }
 
 /// The training tensors of one sequence, kept in memory until written.
@@ -185,7 +209,7 @@ impl Tensors {
     }
 
     /// Projects the scan; returns whether a pair was made.
-    fn push(&mut self, scan: &Scan, _previous: Option<&Isometry3<f64>>, w_t_l: &Isometry3<f64>, k: usize) -> Result<bool, CoreError> {
+    fn push(&mut self, scan: &Scan, w_t_l: &Isometry3<f64>, k: usize) -> Result<bool, CoreError> {
         let xyz: Vec<[f32; 3]> = scan.points.iter().map(|p| p.xyz).collect();
         let report = self.projector.push(&xyz)?;
         let older = self.last_good.replace(*w_t_l);
@@ -195,7 +219,8 @@ impl Tensors {
         let start = self.images.len();
         self.images.resize(start + self.cfg.pair_len(), 0.0);
         pair.copy_to(&mut self.images[start..])?;
-        self.targets.extend(RelativePose::between(&older, w_t_l).to_eq3());
+        self.targets
+            .extend(RelativePose::between(&older, w_t_l).to_eq3());
         self.scales.push(report.pair_scale);
         self.frames.push(k as i64);
         Ok(true)
@@ -214,8 +239,15 @@ impl Tensors {
 }
 
 /// Writes `data` as a little-endian `.npy` of `shape`.
-fn write_npy<T: npyz::AutoSerialize + Copy>(path: &Path, shape: &[u64], data: &[T]) -> Result<(), SequenceError> {
-    let err = |source| SequenceError::Npy { path: path.display().to_string(), source };
+fn write_npy<T: npyz::AutoSerialize + Copy>(
+    path: &Path,
+    shape: &[u64],
+    data: &[T],
+) -> Result<(), SequenceError> {
+    let err = |source| SequenceError::Npy {
+        path: path.display().to_string(),
+        source,
+    };
     let file = fs::File::create(path).map_err(err)?;
     let mut writer = npyz::WriteOptions::new()
         .default_dtype()

@@ -56,7 +56,10 @@ impl Wobble {
     }
 
     fn at(&self, t: f64) -> f64 {
-        self.0.iter().map(|[a, f, p]| a * (TAU * f * t + p).sin()).sum()
+        self.0
+            .iter()
+            .map(|[a, f, p]| a * (TAU * f * t + p).sin())
+            .sum()
     }
 }
 
@@ -71,6 +74,8 @@ pub struct Trajectory {
     lateral: [Wobble; 2],
     attitude: [Wobble; 3],
     yaw_ramp: f64,
+    /// Height of the ground at the site, added to every altitude.
+    ground: f64,
 }
 
 impl Trajectory {
@@ -99,6 +104,7 @@ impl Trajectory {
                     Wobble::random(&mut rng, 8.0, [0.005, 0.03], 2),
                 ],
                 yaw_ramp: rng.random_range(-10.0..10.0),
+                ground: 0.0,
             },
             Scenario::DroneMockup => Trajectory {
                 scenario,
@@ -119,8 +125,16 @@ impl Trajectory {
                     Wobble::random(&mut rng, 25.0, [0.02, 0.1], 2),
                 ],
                 yaw_ramp: rng.random_range(-45.0..45.0),
+                ground: 0.0,
             },
         }
+    }
+
+    /// The same trajectory with its altitudes measured from a ground at height `z` (the
+    /// terrain's height at the site) instead of from z = 0.
+    pub fn over_ground(mut self, z: f64) -> Self {
+        self.ground = z;
+        self
     }
 
     /// The scenario.
@@ -135,6 +149,10 @@ impl Trajectory {
 
     /// Body position in T at time t (clamped to the trajectory).
     pub fn position(&self, t: f64) -> Vector3<f64> {
+        self.shape_at(t) + Vector3::z() * self.ground
+    }
+
+    fn shape_at(&self, t: f64) -> Vector3<f64> {
         let tau = (t / self.duration).clamp(0.0, 1.0);
         match self.scenario {
             Scenario::LunarDescent => {
@@ -145,7 +163,9 @@ impl Trajectory {
                 let s = d0 * (1.0 - tau).powi(2);
                 let c = self.lateral[0].at(t) * (PI * tau).sin() * (1.0 - tau);
                 let alt = h1 + (h0 - h1) * (1.0 - tau).powf(1.6);
-                approach * (s + self.lateral[1].at(t) * (1.0 - tau)) + cross * c + Vector3::z() * alt
+                approach * (s + self.lateral[1].at(t) * (1.0 - tau))
+                    + cross * c
+                    + Vector3::z() * alt
             }
             Scenario::DroneMockup => {
                 let [h0, h1, x0, y0] = self.shape;
@@ -169,22 +189,31 @@ impl Trajectory {
                 let deg = |w: &Wobble| w.at(t).to_radians();
                 let tau = (t / self.duration).clamp(0.0, 1.0);
                 let yaw = (self.yaw_ramp * tau).to_radians() + deg(&self.attitude[2]);
-                UnitQuaternion::from_euler_angles(deg(&self.attitude[0]), deg(&self.attitude[1]), yaw)
+                UnitQuaternion::from_euler_angles(
+                    deg(&self.attitude[0]),
+                    deg(&self.attitude[1]),
+                    yaw,
+                )
             }
         };
         Isometry3::from_parts(Translation3::from(p), rotation)
     }
 
     fn lunar_attitude(&self, t: f64) -> UnitQuaternion<f64> {
+        // Central difference, taken inside the trajectory at its ends (where the clamped
+        // position would fake a jump in acceleration).
         let dt = 0.05;
-        let acc = (self.position(t + dt) - 2.0 * self.position(t) + self.position(t - dt)) / (dt * dt);
+        let tc = t.clamp(dt, self.duration - dt);
+        let acc =
+            (self.position(tc + dt) - 2.0 * self.position(tc) + self.position(tc - dt)) / (dt * dt);
         let thrust = acc + Vector3::z() * LUNAR_G;
         // Tilt from vertical capped at 20°.
         let max_tilt = 20f64.to_radians();
         let tilt = thrust.angle(&Vector3::z());
         let z_b = if tilt > max_tilt {
             let axis = Vector3::z().cross(&thrust).normalize();
-            Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(axis), max_tilt) * Vector3::z()
+            Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(axis), max_tilt)
+                * Vector3::z()
         } else {
             thrust.normalize()
         };
@@ -195,7 +224,8 @@ impl Trajectory {
         let h = Vector3::new(heading.cos(), heading.sin(), 0.0);
         let x_b = (h - z_b * h.dot(&z_b)).normalize();
         let y_b = z_b.cross(&x_b);
-        let base = Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[x_b, y_b, z_b]));
+        let base =
+            Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[x_b, y_b, z_b]));
         let jitter = Rotation3::from_euler_angles(
             self.attitude[0].at(t).to_radians(),
             self.attitude[1].at(t).to_radians(),

@@ -59,7 +59,9 @@ impl CraterField {
                     ],
                     diameter,
                     // Larger craters are older on average, so more of them are degraded.
-                    degradation: rng.random::<f64>().powf(0.5 + 1.0 / (1.0 + diameter / 50.0)),
+                    degradation: rng
+                        .random::<f64>()
+                        .powf(0.5 + 1.0 / (1.0 + diameter / 50.0)),
                 }
             })
             .collect()

@@ -83,7 +83,10 @@ impl Dem {
         let mut heights = Vec::with_capacity(nx * ny);
         for j in 0..ny {
             for i in 0..nx {
-                let (x, y) = (origin[0] + i as f64 * spacing, origin[1] + j as f64 * spacing);
+                let (x, y) = (
+                    origin[0] + i as f64 * spacing,
+                    origin[1] + j as f64 * spacing,
+                );
                 heights.push(f(x, y) as f32);
             }
         }

@@ -45,23 +45,63 @@ impl Default for LunarConfig {
                 LevelConfig {
                     size: 6000.0,
                     spacing: 2.0,
-                    craters: CraterField { d_min: 8.0, d_max: 800.0, exponent: 2.0, per_km2: 900.0 },
-                    roughness: Roughness { amplitude: 6.0, wavelength: 1500.0, octaves: 8, hurst: 0.85 },
+                    craters: CraterField {
+                        d_min: 8.0,
+                        d_max: 800.0,
+                        exponent: 2.0,
+                        per_km2: 900.0,
+                    },
+                    roughness: Roughness {
+                        amplitude: 6.0,
+                        wavelength: 1500.0,
+                        octaves: 8,
+                        hurst: 0.85,
+                    },
                     boulders: None,
                 },
                 LevelConfig {
                     size: 600.0,
                     spacing: 0.25,
-                    craters: CraterField { d_min: 1.0, d_max: 8.0, exponent: 2.0, per_km2: 4.0e4 },
-                    roughness: Roughness { amplitude: 0.25, wavelength: 12.0, octaves: 5, hurst: 0.85 },
-                    boulders: Some(Boulders { d_min: 0.5, d_max: 4.0, exponent: 2.5, per_km2: 400.0 }),
+                    craters: CraterField {
+                        d_min: 1.0,
+                        d_max: 8.0,
+                        exponent: 2.0,
+                        per_km2: 4.0e4,
+                    },
+                    roughness: Roughness {
+                        amplitude: 0.25,
+                        wavelength: 12.0,
+                        octaves: 5,
+                        hurst: 0.85,
+                    },
+                    boulders: Some(Boulders {
+                        d_min: 0.5,
+                        d_max: 4.0,
+                        exponent: 2.5,
+                        per_km2: 400.0,
+                    }),
                 },
                 LevelConfig {
                     size: 64.0,
                     spacing: 0.03125,
-                    craters: CraterField { d_min: 0.15, d_max: 1.0, exponent: 2.0, per_km2: 1.0e6 },
-                    roughness: Roughness { amplitude: 0.03, wavelength: 1.5, octaves: 4, hurst: 0.85 },
-                    boulders: Some(Boulders { d_min: 0.1, d_max: 0.5, exponent: 2.5, per_km2: 2.0e4 }),
+                    craters: CraterField {
+                        d_min: 0.15,
+                        d_max: 1.0,
+                        exponent: 2.0,
+                        per_km2: 1.0e6,
+                    },
+                    roughness: Roughness {
+                        amplitude: 0.03,
+                        wavelength: 1.5,
+                        octaves: 4,
+                        hurst: 0.85,
+                    },
+                    boulders: Some(Boulders {
+                        d_min: 0.1,
+                        d_max: 0.5,
+                        exponent: 2.5,
+                        per_km2: 2.0e4,
+                    }),
                 },
             ],
         }
@@ -73,7 +113,9 @@ impl LunarConfig {
     pub fn generate(&self, seed: u64) -> Option<Terrain> {
         let mut surfaces: Vec<Surface> = Vec::with_capacity(self.levels.len());
         for (k, level) in self.levels.iter().enumerate() {
-            let mut rng = ChaCha8Rng::seed_from_u64(seed ^ (0x9e37_79b9_7f4a_7c15u64.wrapping_mul(k as u64 + 1)));
+            let mut rng = ChaCha8Rng::seed_from_u64(
+                seed ^ (0x9e37_79b9_7f4a_7c15u64.wrapping_mul(k as u64 + 1)),
+            );
             let n = (level.size / level.spacing).round() as usize + 1;
             let half = level.size / 2.0;
             // Align with the coarser grid, so the resampled surface is the coarser one exactly.
@@ -97,14 +139,24 @@ impl LunarConfig {
             for crater in level.craters.sample(dem.bounds(), &mut rng) {
                 crater.stamp(&mut detail);
             }
-            level.roughness.apply(&mut detail, rng_u32(&mut rng), |_, _| 1.0);
+            level
+                .roughness
+                .apply(&mut detail, rng_u32(&mut rng), |_, _| 1.0);
             if let Some(b) = level.boulders {
                 b.apply(&mut detail, &mut rng, |_, _| 1.0);
             }
             let nx = dem.nx();
             let spacing = dem.spacing();
-            for (idx, (z, d)) in dem.heights_mut().iter_mut().zip(detail.heights()).enumerate() {
-                let (x, y) = (origin[0] + (idx % nx) as f64 * spacing, origin[1] + (idx / nx) as f64 * spacing);
+            for (idx, (z, d)) in dem
+                .heights_mut()
+                .iter_mut()
+                .zip(detail.heights())
+                .enumerate()
+            {
+                let (x, y) = (
+                    origin[0] + (idx % nx) as f64 * spacing,
+                    origin[1] + (idx / nx) as f64 * spacing,
+                );
                 *z += (fade(x, y) * *d as f64) as f32;
             }
             surfaces.push(Surface::new(dem));

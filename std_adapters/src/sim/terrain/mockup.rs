@@ -27,7 +27,13 @@ pub struct MockupConfig {
 impl Default for MockupConfig {
     /// 3 × 1.5 m, 0.1 m thick, 2 mm samples, on a 24 m floor at 2 cm.
     fn default() -> Self {
-        MockupConfig { size: [3.0, 1.5], thickness: 0.1, relief: 0.04, spacing: 0.002, floor: [24.0, 0.02] }
+        MockupConfig {
+            size: [3.0, 1.5],
+            thickness: 0.1,
+            relief: 0.04,
+            spacing: 0.002,
+            floor: [24.0, 0.02],
+        }
     }
 }
 
@@ -37,24 +43,46 @@ impl MockupConfig {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let [side, fs] = self.floor;
         let nf = (side / fs).round() as usize + 1;
-        let mut floor = Dem::new(nf, nf, fs, [-side / 2.0, -side / 2.0], vec![0.0; nf * nf]).ok()?;
-        Roughness { amplitude: 0.002, wavelength: 2.0, octaves: 3, hurst: 0.8 }.apply(
-            &mut floor,
-            rng.random(),
-            |_, _| 1.0,
-        );
+        let mut floor =
+            Dem::new(nf, nf, fs, [-side / 2.0, -side / 2.0], vec![0.0; nf * nf]).ok()?;
+        Roughness {
+            amplitude: 0.002,
+            wavelength: 2.0,
+            octaves: 3,
+            hurst: 0.8,
+        }
+        .apply(&mut floor, rng.random(), |_, _| 1.0);
         let floor = Surface::new(floor);
         // The mock-up level covers the slab and a margin of floor around it, snapped to the
         // floor grid; the slab's sides are one-cell ramps.
         let margin = 0.1;
         let snap = |v: f64| (v / fs).round() * fs;
-        let (hx, hy) = (snap(self.size[0] / 2.0 + margin), snap(self.size[1] / 2.0 + margin));
-        let (nx, ny) = ((2.0 * hx / self.spacing).round() as usize + 1, (2.0 * hy / self.spacing).round() as usize + 1);
-        let base = Dem::from_fn(nx, ny, self.spacing, [-hx, -hy], |x, y| floor.dem().height(x, y).unwrap_or(0.0)).ok()?;
-        let slab = [-self.size[0] / 2.0, self.size[0] / 2.0, -self.size[1] / 2.0, self.size[1] / 2.0];
+        let (hx, hy) = (
+            snap(self.size[0] / 2.0 + margin),
+            snap(self.size[1] / 2.0 + margin),
+        );
+        let (nx, ny) = (
+            (2.0 * hx / self.spacing).round() as usize + 1,
+            (2.0 * hy / self.spacing).round() as usize + 1,
+        );
+        let base = Dem::from_fn(nx, ny, self.spacing, [-hx, -hy], |x, y| {
+            floor.dem().height(x, y).unwrap_or(0.0)
+        })
+        .ok()?;
+        let slab = [
+            -self.size[0] / 2.0,
+            self.size[0] / 2.0,
+            -self.size[1] / 2.0,
+            self.size[1] / 2.0,
+        ];
         let mut relief = Dem::new(nx, ny, self.spacing, [-hx, -hy], vec![0.0; nx * ny]).ok()?;
         let scale = self.relief / 0.04;
-        let craters = CraterField { d_min: 0.04, d_max: 0.6, exponent: 2.0, per_km2: 4.0e6 };
+        let craters = CraterField {
+            d_min: 0.04,
+            d_max: 0.6,
+            exponent: 2.0,
+            per_km2: 4.0e6,
+        };
         for mut c in craters.sample(slab, &mut rng) {
             // Milled craters: shallow, so the relief stays within the slab.
             c.degradation = c.degradation.max(0.4);
@@ -65,17 +93,24 @@ impl MockupConfig {
                 *r += o * scale as f32;
             }
         }
-        Roughness { amplitude: 0.01 * scale, wavelength: 0.8, octaves: 4, hurst: 0.8 }.apply(
-            &mut relief,
-            rng.random(),
-            |_, _| 1.0,
-        );
+        Roughness {
+            amplitude: 0.01 * scale,
+            wavelength: 0.8,
+            octaves: 4,
+            hurst: 0.8,
+        }
+        .apply(&mut relief, rng.random(), |_, _| 1.0);
         let inside = edge_fade(slab, 0.0);
         let top = self.thickness * 0.5;
         let limit = (self.thickness * 0.5) as f32;
         let mut dem = base;
         let (sp, o) = (dem.spacing(), dem.origin());
-        for (idx, (z, r)) in dem.heights_mut().iter_mut().zip(relief.heights()).enumerate() {
+        for (idx, (z, r)) in dem
+            .heights_mut()
+            .iter_mut()
+            .zip(relief.heights())
+            .enumerate()
+        {
             let (x, y) = (o[0] + (idx % nx) as f64 * sp, o[1] + (idx / nx) as f64 * sp);
             let on_slab = x >= slab[0] && x <= slab[1] && y >= slab[2] && y <= slab[3];
             if on_slab && inside(x, y) > 0.0 {

@@ -56,7 +56,12 @@ impl Terrain {
 }
 
 /// The ray's parameter interval over the box `[x0, x1] × [y0, y1]`, within `[t_min, t_max]`.
-fn xy_interval(ray: &Ray, [x0, x1, y0, y1]: [f64; 4], t_min: f64, t_max: f64) -> Option<(f64, f64)> {
+fn xy_interval(
+    ray: &Ray,
+    [x0, x1, y0, y1]: [f64; 4],
+    t_min: f64,
+    t_max: f64,
+) -> Option<(f64, f64)> {
     let (mut lo, mut hi) = (t_min, t_max);
     for (a, (b0, b1)) in [(x0, x1), (y0, y1)].into_iter().enumerate() {
         let (o, d) = (ray.origin[a], ray.dir[a]);

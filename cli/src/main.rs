@@ -1,0 +1,282 @@
+//! `lidarpose`: the command line of lidarpose.
+//!
+//! * `lidarpose simulate`: one simulated sequence (KITTI folder, TUM poses, MCAP, and
+//!   optionally the training tensors and pictures);
+//! * `lidarpose dataset`: the training dataset (120 trajectories by default, split by
+//!   terrain seed), in parallel;
+//! * `lidarpose render`: the README pictures of terrains and scans.
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+use lidarpose_core::{Normalization, ProjectionConfig};
+use lidarpose_std::sim::dataset::{self, DatasetConfig};
+use lidarpose_std::sim::sequence::{run_sequence, SequenceOutputs};
+use lidarpose_std::sim::{render, Scenario};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "lidarpose",
+    version,
+    about = "LiDAR relative pose estimation for planetary landers"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Simulate one sequence.
+    Simulate(SimulateArgs),
+    /// Generate the training dataset.
+    Dataset(DatasetArgs),
+    /// Write the README pictures (terrains, one scan of each sensor).
+    Render {
+        /// Output folder.
+        #[arg(long, default_value = "out/pictures")]
+        out: PathBuf,
+    },
+}
+
+#[derive(Copy, Clone, ValueEnum)]
+enum ScenarioArg {
+    /// Powered lunar descent with the flash LiDAR.
+    LunarDescent,
+    /// Drone over the lunar mock-up with the VLP-16.
+    DroneMockup,
+}
+
+impl From<ScenarioArg> for Scenario {
+    fn from(s: ScenarioArg) -> Self {
+        match s {
+            ScenarioArg::LunarDescent => Scenario::LunarDescent,
+            ScenarioArg::DroneMockup => Scenario::DroneMockup,
+        }
+    }
+}
+
+#[derive(Args)]
+struct SimulateArgs {
+    /// Scenario.
+    #[arg(long, value_enum, default_value = "lunar-descent")]
+    scenario: ScenarioArg,
+    /// Terrain seed.
+    #[arg(long, default_value_t = 1)]
+    terrain_seed: u64,
+    /// Trajectory and noise seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Output folder (must not hold a sequence already).
+    #[arg(long, default_value = "out/sim")]
+    out: PathBuf,
+    /// Skip the MCAP recording.
+    #[arg(long)]
+    no_mcap: bool,
+    /// Also write the training tensors (the scenario's default projection, or the flags).
+    #[arg(long)]
+    tensors: bool,
+    #[command(flatten)]
+    projection: ProjectionArgs,
+}
+
+#[derive(Args)]
+struct DatasetArgs {
+    /// Output folder.
+    #[arg(long, default_value = "out/dataset")]
+    out: PathBuf,
+    /// Trajectories in all, half per scenario.
+    #[arg(long, default_value_t = 120)]
+    trajectories: usize,
+    /// Trajectories per terrain.
+    #[arg(long, default_value_t = 3)]
+    per_terrain: usize,
+    /// Master seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Also write the KITTI folders.
+    #[arg(long)]
+    kitti: bool,
+    /// Also write the MCAP recordings.
+    #[arg(long)]
+    mcap: bool,
+    #[command(flatten)]
+    projection: ProjectionArgs,
+}
+
+/// Overrides of the training projection (all of them, or none: the scenario defaults).
+#[derive(Args)]
+struct ProjectionArgs {
+    /// Plane height H.
+    #[arg(long)]
+    plane_h: Option<usize>,
+    /// Plane width W.
+    #[arg(long)]
+    plane_w: Option<usize>,
+    /// Depth cells D.
+    #[arg(long)]
+    depth_cells: Option<usize>,
+    /// Quantization q_f.
+    #[arg(long)]
+    qf: Option<f32>,
+    /// Normalization: metric, or range-scaled with this hysteresis.
+    #[arg(long)]
+    range_scaled: Option<f32>,
+    /// Window centre, "x,y,z".
+    #[arg(long, value_delimiter = ',', num_args = 3)]
+    centre: Option<Vec<f32>>,
+}
+
+impl ProjectionArgs {
+    fn apply(&self, base: ProjectionConfig) -> ProjectionConfig {
+        let mut cfg = base;
+        if let Some(h) = self.plane_h {
+            cfg.plane_h = h;
+        }
+        if let Some(w) = self.plane_w {
+            cfg.plane_w = w;
+        }
+        if let Some(d) = self.depth_cells {
+            cfg.depth_cells = d;
+        }
+        if let Some(q) = self.qf {
+            cfg.q_f = q;
+        }
+        if let Some(h) = self.range_scaled {
+            cfg.normalization = Normalization::RangeScaled { hysteresis: h };
+        }
+        if let Some(c) = &self.centre {
+            if let [x, y, z] = c[..] {
+                cfg.centre = [x, y, z];
+            }
+        }
+        cfg
+    }
+
+    fn any(&self) -> bool {
+        self.plane_h.is_some()
+            || self.plane_w.is_some()
+            || self.depth_cells.is_some()
+            || self.qf.is_some()
+            || self.range_scaled.is_some()
+            || self.centre.is_some()
+    }
+}
+
+fn bar(len: u64, what: &str) -> ProgressBar {
+    let bar = ProgressBar::new(len);
+    let style = ProgressStyle::with_template(&format!(
+        "{what} {{bar:40}} {{pos}}/{{len}} [{{elapsed_precise}} < {{eta}}]"
+    ));
+    if let Ok(style) = style {
+        bar.set_style(style);
+    }
+    bar
+}
+
+fn simulate(args: SimulateArgs) -> Result<(), String> {
+    let scenario: Scenario = args.scenario.into();
+    let projection = args.projection.apply(dataset::default_projection(scenario));
+    projection
+        .validate()
+        .map_err(|e| format!("projection: {e}"))?;
+    eprintln!(
+        "generating the {} terrain (seed {})",
+        scenario.name(),
+        args.terrain_seed
+    );
+    let terrain =
+        dataset::terrain(scenario, args.terrain_seed).ok_or("terrain generation failed")?;
+    let trajectory = dataset::flight(scenario, args.seed, &terrain);
+    let outputs = SequenceOutputs {
+        kitti: true,
+        tum: true,
+        mcap: !args.no_mcap,
+        tensors: args.tensors.then_some(projection),
+    };
+    let frames = (trajectory.duration() * dataset::default_sensor(scenario).rate_hz()) as u64;
+    let pb = bar(frames, "simulate");
+    let summary = run_sequence(
+        &terrain,
+        dataset::default_sensor(scenario),
+        &trajectory,
+        args.seed,
+        &args.out,
+        &outputs,
+        |k, _| pb.set_position(k as u64),
+    )
+    .map_err(|e| e.to_string())?;
+    pb.finish();
+    println!(
+        "{}",
+        serde_json::to_string_pretty(&summary).unwrap_or_default()
+    );
+    println!("wrote {}", args.out.display());
+    Ok(())
+}
+
+fn make_dataset(args: DatasetArgs) -> Result<(), String> {
+    if let Some(jobs) = args.jobs {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(jobs)
+            .build_global()
+            .map_err(|e| e.to_string())?;
+    }
+    let cfg = DatasetConfig {
+        trajectories: args.trajectories,
+        per_terrain: args.per_terrain,
+        seed: args.seed,
+        ..DatasetConfig::default()
+    };
+    let outputs = SequenceOutputs {
+        kitti: args.kitti,
+        tum: true,
+        mcap: args.mcap,
+        tensors: Some(ProjectionConfig::default()),
+    };
+    // Overrides apply on top of the default of the drone scenario if given.
+    let projection = args.projection.any().then(|| {
+        args.projection
+            .apply(dataset::default_projection(Scenario::DroneMockup))
+    });
+    if let Some(p) = projection {
+        p.validate().map_err(|e| format!("projection: {e}"))?;
+    }
+    std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
+    let pb = bar(cfg.trajectories as u64, "dataset");
+    let started = std::time::Instant::now();
+    let index = dataset::run_dataset(&cfg, &args.out, &outputs, projection, |done, _| {
+        pb.set_position(done as u64)
+    })
+    .map_err(|e| e.to_string())?;
+    pb.finish();
+    let pairs: usize = index.iter().map(|e| e.summary.pairs).sum();
+    println!(
+        "{} sequences, {pairs} training pairs in {:.1} s; index at {}",
+        index.len(),
+        started.elapsed().as_secs_f64(),
+        args.out.join("index.json").display()
+    );
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let result = match Cli::parse().command {
+        Command::Simulate(args) => simulate(args),
+        Command::Dataset(args) => make_dataset(args),
+        Command::Render { out } => render::readme_pictures(&out)
+            .map(|paths| paths.iter().for_each(|p| println!("wrote {}", p.display())))
+            .map_err(|e| e.to_string()),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("lidarpose: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

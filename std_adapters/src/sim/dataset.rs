@@ -1,0 +1,262 @@
+//! The training dataset: sequences over both scenarios, split by terrain seed so that the
+//! validation and test terrains never appear in training.
+//!
+//! Layout under the output folder: `<split>/<name>/` per sequence (see
+//! [`super::sequence`]) and `index.json` listing every sequence with its split, seeds and
+//! counts. Sequence names are `<scenario>-t<terrain>-r<trajectory>`.
+
+use super::scan::Sensor;
+use super::sensor::{Flash, Vlp16};
+use super::sequence::{run_sequence, SequenceError, SequenceOutputs, SequenceSummary};
+use super::terrain::{LunarConfig, MockupConfig, Terrain};
+use super::trajectory::{Scenario, Trajectory};
+use lidarpose_core::{Normalization, ProjectionConfig};
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// Dataset split.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, Hash, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Split {
+    /// Training.
+    Train,
+    /// Validation: model and hyperparameter choices.
+    Val,
+    /// Test: reported as measured, never tuned on.
+    Test,
+}
+
+impl Split {
+    /// Folder name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Split::Train => "train",
+            Split::Val => "val",
+            Split::Test => "test",
+        }
+    }
+}
+
+/// One planned sequence.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct SequenceSpec {
+    /// Scenario name.
+    pub scenario: &'static str,
+    /// Terrain seed (the split is decided by it).
+    pub terrain_seed: u64,
+    /// Trajectory and noise seed.
+    pub trajectory_seed: u64,
+    /// Split.
+    pub split: Split,
+    /// Folder name.
+    pub name: String,
+}
+
+/// The dataset plan.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DatasetConfig {
+    /// Trajectories in all (the paper: 120), half per scenario.
+    pub trajectories: usize,
+    /// Trajectories flown over each terrain.
+    pub per_terrain: usize,
+    /// Master seed.
+    pub seed: u64,
+    /// Fractions of each scenario's terrains for validation and test.
+    pub val_test: [f64; 2],
+}
+
+impl Default for DatasetConfig {
+    fn default() -> Self {
+        DatasetConfig {
+            trajectories: 120,
+            per_terrain: 3,
+            seed: 0,
+            val_test: [0.15, 0.15],
+        }
+    }
+}
+
+/// The default training projection of each scenario's sensor: the paper's 128 × 32 planes;
+/// the drone's VLP-16 metric at q_f = 20 with the window over the ground below (Velodyne x
+/// points down); the lander's flash LiDAR range-scaled, the window around range 1 along
+/// the boresight (optical z) and q_f so that the ±10° field of view fills the rows.
+pub fn default_projection(scenario: Scenario) -> ProjectionConfig {
+    match scenario {
+        Scenario::DroneMockup => ProjectionConfig {
+            centre: [1.4, 0.0, 0.0],
+            ..ProjectionConfig::default()
+        },
+        Scenario::LunarDescent => ProjectionConfig {
+            q_f: 320.0,
+            centre: [0.0, 0.0, 1.0],
+            normalization: Normalization::RangeScaled { hysteresis: 0.05 },
+            quantize_depth: false,
+            ..ProjectionConfig::default()
+        },
+    }
+}
+
+/// The sensor each scenario flies.
+pub fn default_sensor(scenario: Scenario) -> Sensor {
+    match scenario {
+        Scenario::DroneMockup => Sensor::Vlp16(Vlp16::default()),
+        Scenario::LunarDescent => Sensor::Flash(Flash::default()),
+    }
+}
+
+/// The terrain of a scenario and seed.
+pub fn terrain(scenario: Scenario, seed: u64) -> Option<Terrain> {
+    match scenario {
+        Scenario::DroneMockup => MockupConfig::default().generate(seed),
+        Scenario::LunarDescent => LunarConfig::default().generate(seed),
+    }
+}
+
+/// The trajectory of a scenario and seed, its altitudes over the terrain's height at the
+/// site (lunar; the drone's are over the lab floor, z = 0).
+pub fn flight(scenario: Scenario, seed: u64, terrain: &Terrain) -> Trajectory {
+    let trajectory = Trajectory::random(scenario, seed);
+    match scenario {
+        Scenario::LunarDescent => trajectory.over_ground(terrain.height(0.0, 0.0).unwrap_or(0.0)),
+        Scenario::DroneMockup => trajectory,
+    }
+}
+
+/// Parses a scenario name.
+pub fn scenario_named(name: &str) -> Option<Scenario> {
+    [Scenario::LunarDescent, Scenario::DroneMockup]
+        .into_iter()
+        .find(|s| s.name() == name)
+}
+
+impl DatasetConfig {
+    /// The sequences, grouped by terrain (one group per terrain, in order).
+    pub fn plan(&self) -> Vec<Vec<SequenceSpec>> {
+        let mut groups = Vec::new();
+        let per = self.per_terrain.max(1);
+        for (si, scenario) in [Scenario::LunarDescent, Scenario::DroneMockup]
+            .into_iter()
+            .enumerate()
+        {
+            let count = if si == 0 {
+                self.trajectories.div_ceil(2)
+            } else {
+                self.trajectories / 2
+            };
+            let terrains = count.div_ceil(per);
+            let mut order: Vec<usize> = (0..terrains).collect();
+            order.shuffle(&mut ChaCha8Rng::seed_from_u64(self.seed ^ (si as u64 + 1)));
+            let n_val = (terrains as f64 * self.val_test[0]).round().max(1.0) as usize;
+            let n_test = (terrains as f64 * self.val_test[1]).round().max(1.0) as usize;
+            let mut made = 0;
+            for t in 0..terrains {
+                let rank = order.iter().position(|&o| o == t).unwrap_or(0);
+                let split = if rank < n_test {
+                    Split::Test
+                } else if rank < n_test + n_val {
+                    Split::Val
+                } else {
+                    Split::Train
+                };
+                let terrain_seed = self.seed * 10_000 + (si as u64) * 1000 + t as u64;
+                let mut group = Vec::new();
+                for r in 0..per {
+                    if made == count {
+                        break;
+                    }
+                    made += 1;
+                    let trajectory_seed = terrain_seed * 100 + r as u64;
+                    group.push(SequenceSpec {
+                        scenario: scenario.name(),
+                        terrain_seed,
+                        trajectory_seed,
+                        split,
+                        name: format!("{}-t{terrain_seed}-r{r}", scenario.name()),
+                    });
+                }
+                groups.push(group);
+            }
+        }
+        groups
+    }
+}
+
+/// A finished sequence, as `index.json` lists it.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct IndexEntry {
+    /// The plan.
+    #[serde(flatten)]
+    pub spec: SequenceSpec,
+    /// What was written.
+    #[serde(flatten)]
+    pub summary: SequenceSummary,
+    /// Folder relative to the dataset root.
+    pub path: PathBuf,
+}
+
+/// Runs the plan in parallel (rayon, one terrain group per task), writing under `out`, and
+/// writes `out/index.json`. `outputs` decides the files per sequence (its `tensors`
+/// projection, when set, is replaced by each scenario's default unless `projection` is
+/// given). `on_sequence` is called after each finished sequence with (done, total).
+pub fn run_dataset(
+    cfg: &DatasetConfig,
+    out: &Path,
+    outputs: &SequenceOutputs,
+    projection: Option<ProjectionConfig>,
+    on_sequence: impl Fn(usize, usize) + Sync,
+) -> Result<Vec<IndexEntry>, SequenceError> {
+    let groups = cfg.plan();
+    let total: usize = groups.iter().map(Vec::len).sum();
+    let done = AtomicUsize::new(0);
+    let results: Vec<Result<Vec<IndexEntry>, SequenceError>> = groups
+        .par_iter()
+        .map(|group| {
+            let Some(first) = group.first() else {
+                return Ok(Vec::new());
+            };
+            let scenario = scenario_named(first.scenario).unwrap_or(Scenario::LunarDescent);
+            let Some(terrain) = terrain(scenario, first.terrain_seed) else {
+                return Ok(Vec::new());
+            };
+            let mut entries = Vec::new();
+            for spec in group {
+                let trajectory = flight(scenario, spec.trajectory_seed, &terrain);
+                let path = PathBuf::from(spec.split.name()).join(&spec.name);
+                let outputs = SequenceOutputs {
+                    tensors: outputs
+                        .tensors
+                        .map(|_| projection.unwrap_or_else(|| default_projection(scenario))),
+                    ..outputs.clone()
+                };
+                let summary = run_sequence(
+                    &terrain,
+                    default_sensor(scenario),
+                    &trajectory,
+                    spec.trajectory_seed,
+                    &out.join(&path),
+                    &outputs,
+                    |_, _| {},
+                )?;
+                entries.push(IndexEntry {
+                    spec: spec.clone(),
+                    summary,
+                    path,
+                });
+                on_sequence(done.fetch_add(1, Ordering::Relaxed) + 1, total);
+            }
+            Ok(entries)
+        })
+        .collect();
+    let mut index = Vec::with_capacity(total);
+    for r in results {
+        index.extend(r?);
+    }
+    let json = serde_json::to_string_pretty(&index).unwrap_or_default();
+    std::fs::write(out.join("index.json"), json)
+        .map_err(|e| crate::io::IoError::io(&out.join("index.json"), e))?;
+    Ok(index)
+}
