@@ -11,7 +11,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use lidarpose_core::{Normalization, ProjectionConfig};
 use lidarpose_std::sim::dataset::{self, DatasetConfig};
 use lidarpose_std::sim::sequence::{run_sequence, SequenceOutputs};
-use lidarpose_std::sim::{render, Scenario};
+use lidarpose_std::sim::terrain::{load_heightmap, HeightmapScale};
+use lidarpose_std::sim::{render, Scenario, Surface, Terrain};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -71,6 +72,16 @@ struct SimulateArgs {
     /// Output folder (must not hold a sequence already).
     #[arg(long, default_value = "out/sim")]
     out: PathBuf,
+    /// Fly over a real heightmap (16-bit PNG or GeoTIFF) instead of a generated terrain;
+    /// it is centred on the landing site.
+    #[arg(long)]
+    dem: Option<PathBuf>,
+    /// Heightmap ground sample distance, metres per pixel.
+    #[arg(long, default_value_t = 1.0)]
+    dem_mpp: f64,
+    /// Heightmap vertical scale, metres per sample unit.
+    #[arg(long, default_value_t = 1.0)]
+    dem_vscale: f64,
     /// Skip the MCAP recording.
     #[arg(long)]
     no_mcap: bool,
@@ -178,19 +189,42 @@ fn bar(len: u64, what: &str) -> ProgressBar {
     bar
 }
 
+/// A single-level terrain from a heightmap, centred on the landing site.
+fn real_terrain(path: &std::path::Path, mpp: f64, vscale: f64) -> Result<Terrain, String> {
+    eprintln!("loading {}", path.display());
+    let unit = HeightmapScale {
+        metres_per_pixel: mpp,
+        vertical_scale: vscale,
+        vertical_offset: 0.0,
+        origin: [0.0; 2],
+    };
+    let probe = load_heightmap(path, unit).map_err(|e| e.to_string())?;
+    let [x0, x1, y0, y1] = probe.bounds();
+    let centred = HeightmapScale {
+        origin: [-(x1 - x0) / 2.0, -(y1 - y0) / 2.0],
+        ..unit
+    };
+    let dem = load_heightmap(path, centred).map_err(|e| e.to_string())?;
+    Terrain::new(vec![Surface::new(dem)]).ok_or_else(|| "empty terrain".to_string())
+}
+
 fn simulate(args: SimulateArgs) -> Result<(), String> {
     let scenario: Scenario = args.scenario.into();
     let projection = args.projection.apply(dataset::default_projection(scenario));
     projection
         .validate()
         .map_err(|e| format!("projection: {e}"))?;
-    eprintln!(
-        "generating the {} terrain (seed {})",
-        scenario.name(),
-        args.terrain_seed
-    );
-    let terrain =
-        dataset::terrain(scenario, args.terrain_seed).ok_or("terrain generation failed")?;
+    let terrain = match &args.dem {
+        Some(path) => real_terrain(path, args.dem_mpp, args.dem_vscale)?,
+        None => {
+            eprintln!(
+                "generating the {} terrain (seed {})",
+                scenario.name(),
+                args.terrain_seed
+            );
+            dataset::terrain(scenario, args.terrain_seed).ok_or("terrain generation failed")?
+        }
+    };
     let trajectory = dataset::flight(scenario, args.seed, &terrain);
     let outputs = SequenceOutputs {
         kitti: true,

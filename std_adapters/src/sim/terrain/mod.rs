@@ -3,12 +3,14 @@
 
 pub mod craters;
 pub mod dem;
+pub mod load;
 pub mod lunar;
 pub mod mockup;
 pub mod nested;
 pub mod roughness;
 
 pub use dem::{Dem, DemError};
+pub use load::{load_heightmap, HeightmapScale, LoadError};
 pub use lunar::LunarConfig;
 pub use mockup::MockupConfig;
 pub use nested::Terrain;
