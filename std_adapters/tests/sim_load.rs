@@ -1,7 +1,7 @@
 //! Real DEMs load from 16-bit PNG and TIFF heightmaps with the given scales.
 
 use lidarpose_std::sim::terrain::{load_heightmap, HeightmapScale, LoadError};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 fn temp(name: &str) -> PathBuf {
     std::env::temp_dir().join(format!("lidarpose-load-{}-{name}", std::process::id()))
@@ -19,7 +19,7 @@ fn raw(c: u32, r: u32) -> u16 {
     (1000 * c + 100 * r + 7) as u16
 }
 
-fn check(path: &PathBuf) {
+fn check(path: &Path) {
     let dem = load_heightmap(path, SCALE).unwrap();
     assert_eq!(
         (dem.nx(), dem.ny(), dem.spacing(), dem.origin()),

@@ -163,3 +163,27 @@ fn crater_profile_has_bowl_rim_and_ejecta() {
         hurst: 0.5,
     };
 }
+
+#[test]
+fn nested_levels_meet_continuously() {
+    let terrain = small_lunar().generate(6).unwrap();
+    for pair in terrain.levels().windows(2) {
+        let (coarse, fine) = (pair[0].dem(), pair[1].dem());
+        let [x0, x1, y0, y1] = fine.bounds();
+        let mut worst = 0.0f64;
+        for k in 0..=200 {
+            let f = k as f64 / 200.0;
+            for (x, y) in [
+                (x0 + f * (x1 - x0), y0),
+                (x0 + f * (x1 - x0), y1),
+                (x0, y0 + f * (y1 - y0)),
+                (x1, y0 + f * (y1 - y0)),
+            ] {
+                worst =
+                    worst.max((fine.height(x, y).unwrap() - coarse.height(x, y).unwrap()).abs());
+            }
+        }
+        // Equal up to the f32 rounding of the stored heights.
+        assert!(worst < 1e-4, "levels differ by {worst} m on the border");
+    }
+}

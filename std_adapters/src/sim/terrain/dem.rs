@@ -175,6 +175,38 @@ impl Dem {
         Some(z00 + (z10 - z00) * u + (z01 - z00) * v + (z00 - z10 - z01 + z11) * u * v)
     }
 
+    /// Catmull–Rom bicubic height at (x, y), or `None` off the DEM: a C¹ interpolant, for
+    /// resampling a coarse DEM onto a finer grid without the slope breaks of the bilinear
+    /// surface at every coarse cell edge.
+    pub fn height_smooth(&self, x: f64, y: f64) -> Option<f64> {
+        if !self.contains(x, y) {
+            return None;
+        }
+        let (i, j, u, v) = self.locate(x, y);
+        let weights = |t: f64| {
+            let (t2, t3) = (t * t, t * t * t);
+            [
+                0.5 * (-t3 + 2.0 * t2 - t),
+                0.5 * (3.0 * t3 - 5.0 * t2 + 2.0),
+                0.5 * (-3.0 * t3 + 4.0 * t2 + t),
+                0.5 * (t3 - t2),
+            ]
+        };
+        let (wu, wv) = (weights(u), weights(v));
+        let at = |di: usize, dj: usize| {
+            let ii = (i + di).saturating_sub(1).min(self.nx - 1);
+            let jj = (j + dj).saturating_sub(1).min(self.ny - 1);
+            self.heights[jj * self.nx + ii] as f64
+        };
+        let mut z = 0.0;
+        for (dj, wy) in wv.iter().enumerate() {
+            for (di, wx) in wu.iter().enumerate() {
+                z += wx * wy * at(di, dj);
+            }
+        }
+        Some(z)
+    }
+
     /// Upward unit normal of the bilinear surface at (x, y), or `None` off the DEM.
     pub fn normal(&self, x: f64, y: f64) -> Option<[f64; 3]> {
         if !self.contains(x, y) {

@@ -2,10 +2,11 @@
 //! with craters (power-law sizes, fresh to degraded), fBm roughness and, on the finest
 //! levels, boulders. Seeded: the same seed gives the same bytes.
 //!
-//! Each finer level starts as the bilinear resampling of the level above it (its grid is
-//! aligned with the coarser grid, so the two surfaces agree exactly), then adds the detail
-//! too small for the coarser level, faded out over the outer tenth of its footprint so that
-//! the surface is continuous where the levels meet.
+//! Each finer level starts as a resampling of the level above it, on a grid aligned with
+//! the coarser one: bicubic inside (smooth, no slope breaks at coarse cell edges), blended
+//! over the outer tenth of its footprint into the coarser bilinear surface, which it equals
+//! exactly on its border. It then adds the detail too small for the coarser level, faded
+//! out over the same band, so the surface is continuous where the levels meet.
 
 use super::craters::CraterField;
 use super::roughness::{Boulders, Roughness};
@@ -127,14 +128,29 @@ impl LunarConfig {
                 }
                 None => [-half, -half],
             };
+            let bounds = [
+                origin[0],
+                origin[0] + level.size,
+                origin[1],
+                origin[1] + level.size,
+            ];
+            let fade = edge_fade(bounds, if k == 0 { 0.0 } else { 0.1 * level.size });
+            // Inside, the coarser surface is resampled bicubically (no slope breaks at its
+            // cell edges); towards the border it blends into the coarser bilinear surface,
+            // which it equals exactly on the border.
             let mut dem = match surfaces.last() {
                 Some(coarse) => Dem::from_fn(n, n, level.spacing, origin, |x, y| {
-                    coarse.dem().height(x, y).unwrap_or(0.0)
+                    let c = coarse.dem();
+                    let (lin, cubic) = (
+                        c.height(x, y).unwrap_or(0.0),
+                        c.height_smooth(x, y).unwrap_or(0.0),
+                    );
+                    let w = fade(x, y);
+                    w * cubic + (1.0 - w) * lin
                 }),
                 None => Dem::new(n, n, level.spacing, origin, vec![0.0; n * n]),
             }
             .ok()?;
-            let fade = edge_fade(dem.bounds(), if k == 0 { 0.0 } else { 0.1 * level.size });
             let mut detail = Dem::new(n, n, level.spacing, origin, vec![0.0; n * n]).ok()?;
             for crater in level.craters.sample(dem.bounds(), &mut rng) {
                 crater.stamp(&mut detail);
