@@ -124,6 +124,10 @@ fn crater_size_frequency_exponent_is_recovered_within_10_percent() {
         let d: Vec<f64> = craters.iter().map(|c| c.diameter).collect();
         assert!(d.len() > 10_000);
         let fitted = fit_exponent(&d, field.d_min, field.d_max).unwrap();
+        println!(
+            "configured b = {exponent}, fitted b = {fitted:.4} over {} craters",
+            d.len()
+        );
         assert!(
             (fitted / exponent - 1.0).abs() < 0.1,
             "configured {exponent}, fitted {fitted}"

@@ -3,8 +3,9 @@
 //! by Foxglove, `ros2 bag` (rosbag2 MCAP storage) and the `mcap` tools.
 
 use super::ros2::{
-    PointCloud2Msg, PoseStampedMsg, POINTCLOUD2_SCHEMA, POINTCLOUD2_TYPE, POSE_STAMPED_SCHEMA,
-    POSE_STAMPED_TYPE, SCHEMA_ENCODING,
+    PointCloud2Msg, PoseStampedMsg, TfMessage, TransformStampedMsg, POINTCLOUD2_SCHEMA,
+    POINTCLOUD2_TYPE, POSE_STAMPED_SCHEMA, POSE_STAMPED_TYPE, SCHEMA_ENCODING, TF_MESSAGE_SCHEMA,
+    TF_MESSAGE_TYPE,
 };
 use super::IoError;
 use mcap::records::MessageHeader;
@@ -96,6 +97,28 @@ impl SequenceMcapWriter {
             stamp_ns,
             &data,
         )
+    }
+
+    /// Writes one transform `parent_T_child` as a `tf2_msgs/msg/TFMessage` on `topic`
+    /// (usually `/tf`), so that viewers can place `child`'s data in `parent`.
+    pub fn write_transform(
+        &mut self,
+        topic: &str,
+        stamp_ns: u64,
+        parent: &str,
+        child: &str,
+        transform: &Isometry3<f64>,
+    ) -> Result<(), IoError> {
+        let msg = TfMessage {
+            transforms: vec![TransformStampedMsg {
+                stamp_ns,
+                frame_id: parent.to_string(),
+                child_frame_id: child.to_string(),
+                transform: *transform,
+            }],
+        };
+        let data = msg.encode()?;
+        self.write_message(topic, TF_MESSAGE_TYPE, TF_MESSAGE_SCHEMA, stamp_ns, &data)
     }
 
     /// Number of messages written so far.

@@ -3,7 +3,8 @@
 //!
 //! * `sensor_msgs/msg/PointCloud2`: [`PointCloud2Msg`], with [`PointCloud2Msg::from_xyzi`]
 //!   and the readers [`PointCloud2Msg::to_xyz`] / [`PointCloud2Msg::to_xyzi`];
-//! * `geometry_msgs/msg/PoseStamped`: [`PoseStampedMsg`].
+//! * `geometry_msgs/msg/PoseStamped`: [`PoseStampedMsg`];
+//! * `tf2_msgs/msg/TFMessage`: [`TfMessage`] of [`TransformStampedMsg`].
 //!
 //! and their `ros2msg` schema texts for MCAP ([`POINTCLOUD2_SCHEMA`], [`POSE_STAMPED_SCHEMA`]).
 //!
@@ -15,12 +16,15 @@
 mod point_cloud2;
 mod pose_stamped;
 mod schema;
+mod tf;
 
 pub use point_cloud2::{PointCloud2Msg, PointField};
 pub use pose_stamped::PoseStampedMsg;
 pub use schema::{
     POINTCLOUD2_SCHEMA, POINTCLOUD2_TYPE, POSE_STAMPED_SCHEMA, POSE_STAMPED_TYPE, SCHEMA_ENCODING,
+    TF_MESSAGE_SCHEMA, TF_MESSAGE_TYPE,
 };
+pub use tf::{TfMessage, TransformStampedMsg};
 
 use super::cdr::{CdrReader, CdrWriter};
 use super::IoError;

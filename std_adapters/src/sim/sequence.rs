@@ -7,8 +7,9 @@
 //!   `calib.txt`: `Tr_body_sensor` (the mount `B_T_S`, 3 × 4 row-major) and
 //!   `Tr_terrain_world` (`T_T_L(0)`));
 //! * `poses_tum.txt`: the same poses, TUM format;
-//! * `sequence.mcap`: `/lidar/points` (`sensor_msgs/msg/PointCloud2`, frame `lidar`) and
-//!   `/ground_truth/pose` (`geometry_msgs/msg/PoseStamped`, frame `world` = L(0));
+//! * `sequence.mcap`: `/lidar/points` (`sensor_msgs/msg/PointCloud2`, frame `lidar`),
+//!   `/ground_truth/pose` (`geometry_msgs/msg/PoseStamped`, frame `world` = L(0)) and `/tf`
+//!   (`tf2_msgs/msg/TFMessage`, `world` → `lidar`, so Foxglove places the clouds in `world`);
 //! * `tensors/`: `images.npy` f32 `[N, 1, 6H, W]` (the pair I_{k-1,k}), `targets.npy` f32
 //!   `[N, 12]` (the relative pose of eq. 1 in eq. 3 order, metres), `scales.npy` f32 `[N]`
 //!   (the pair's normalization scale: divide the translation by it for a range-scaled model)
@@ -146,6 +147,7 @@ pub fn run_sequence(
             let ns = (stamp * 1e9).round() as u64;
             m.write_cloud("/lidar/points", ns, "lidar", &xyzi)?;
             m.write_pose("/ground_truth/pose", ns, "world", &w_t_l)?;
+            m.write_transform("/tf", ns, "world", "lidar", &w_t_l)?;
         }
         if let Some(p) = previous {
             summary.path_length += (w_t_l.translation.vector - p.translation.vector).norm();

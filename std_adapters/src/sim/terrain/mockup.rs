@@ -2,7 +2,6 @@
 //! CNC-milled surface, §4), lying on a flat lab floor. Seeded.
 
 use super::craters::CraterField;
-use super::lunar::edge_fade;
 use super::roughness::Roughness;
 use super::{Dem, Terrain};
 use crate::sim::raycast::Surface;
@@ -76,7 +75,9 @@ impl MockupConfig {
             self.size[1] / 2.0,
         ];
         let mut relief = Dem::new(nx, ny, self.spacing, [-hx, -hy], vec![0.0; nx * ny]).ok()?;
-        let scale = self.relief / 0.04;
+        // Milled craters up to 0.6 m across would be 8 cm deep at full depth: the relief
+        // parameter scales them (0.04 → 0.4 of a natural crater's depth).
+        let scale = self.relief / 0.1;
         let craters = CraterField {
             d_min: 0.04,
             d_max: 0.6,
@@ -86,7 +87,6 @@ impl MockupConfig {
         for mut c in craters.sample(slab, &mut rng) {
             // Milled craters: shallow, so the relief stays within the slab.
             c.degradation = c.degradation.max(0.4);
-            c.diameter *= 1.0;
             let mut one = Dem::new(nx, ny, self.spacing, [-hx, -hy], vec![0.0; nx * ny]).ok()?;
             c.stamp(&mut one);
             for (r, o) in relief.heights_mut().iter_mut().zip(one.heights()) {
@@ -100,7 +100,6 @@ impl MockupConfig {
             hurst: 0.8,
         }
         .apply(&mut relief, rng.random(), |_, _| 1.0);
-        let inside = edge_fade(slab, 0.0);
         let top = self.thickness * 0.5;
         let limit = (self.thickness * 0.5) as f32;
         let mut dem = base;
@@ -113,7 +112,7 @@ impl MockupConfig {
         {
             let (x, y) = (o[0] + (idx % nx) as f64 * sp, o[1] + (idx / nx) as f64 * sp);
             let on_slab = x >= slab[0] && x <= slab[1] && y >= slab[2] && y <= slab[3];
-            if on_slab && inside(x, y) > 0.0 {
+            if on_slab {
                 *z = (top as f32 + r.clamp(-limit, limit)).max(0.001);
             }
         }
