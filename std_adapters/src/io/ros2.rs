@@ -27,7 +27,9 @@ pub use schema::{
 pub use tf::{TfMessage, TransformStampedMsg};
 
 use super::cdr::{CdrReader, CdrWriter};
-use super::IoError;
+use super::text::{check_finite, pose_values};
+use super::{unit_quaternion, IoError};
+use nalgebra::{Isometry3, Quaternion, Translation3};
 
 const NS_PER_S: u64 = 1_000_000_000;
 
@@ -52,4 +54,34 @@ fn read_header(r: &mut CdrReader<'_>) -> Result<(u64, String), IoError> {
         return Err(r.error(format!("stamp nanosec {nanosec} ≥ 1e9")));
     }
     Ok((sec * NS_PER_S + u64::from(nanosec), r.string()?))
+}
+
+/// Writes a pose as `geometry_msgs` Point/Vector3 then Quaternion (x, y, z, w): the layout
+/// of `Pose` and of `Transform`. A non-finite pose is [`IoError::InvalidData`].
+fn write_isometry(w: &mut CdrWriter, pose: &Isometry3<f64>) -> Result<(), IoError> {
+    check_finite("pose", pose_values(pose))?;
+    let t = &pose.translation.vector;
+    let q = &pose.rotation.coords; // [x, y, z, w]
+    for v in [t.x, t.y, t.z, q.x, q.y, q.z, q.w] {
+        w.f64(v);
+    }
+    Ok(())
+}
+
+/// Reads what [`write_isometry`] writes. The quaternion is normalized (kept bit for bit when
+/// it is unit already); a non-finite value or a zero quaternion is an [`IoError::Cdr`].
+fn read_isometry(r: &mut CdrReader<'_>) -> Result<Isometry3<f64>, IoError> {
+    let mut v = [0.0; 7];
+    for x in &mut v {
+        *x = r.f64()?;
+    }
+    if !v.iter().all(|x| x.is_finite()) {
+        return Err(r.error(format!("non-finite pose {v:?}")));
+    }
+    let q = unit_quaternion(Quaternion::new(v[6], v[3], v[4], v[5]))
+        .ok_or_else(|| r.error("zero orientation quaternion"))?;
+    Ok(Isometry3::from_parts(
+        Translation3::new(v[0], v[1], v[2]),
+        q,
+    ))
 }

@@ -1,11 +1,10 @@
 //! `tf2_msgs/msg/TFMessage` (a list of `geometry_msgs/msg/TransformStamped`): the transform
 //! tree Foxglove and RViz use to place each frame's data in a common frame.
 
-use super::{read_header, write_header, TF_MESSAGE_TYPE};
+use super::{read_header, read_isometry, write_header, write_isometry, TF_MESSAGE_TYPE};
 use crate::io::cdr::{CdrReader, CdrWriter};
-use crate::io::text::{check_finite, pose_values};
-use crate::io::{unit_quaternion, IoError};
-use nalgebra::{Isometry3, Quaternion, Translation3};
+use crate::io::IoError;
+use nalgebra::Isometry3;
 
 /// One `geometry_msgs/msg/TransformStamped`: `transform` is `parent_T_child`, the pose of
 /// `child_frame_id` in `frame_id`.
@@ -34,14 +33,9 @@ impl TfMessage {
         let mut w = CdrWriter::with_capacity(16 + 120 * self.transforms.len());
         w.seq_len(self.transforms.len())?;
         for t in &self.transforms {
-            check_finite("transform", pose_values(&t.transform))?;
             write_header(&mut w, t.stamp_ns, &t.frame_id)?;
             w.string(&t.child_frame_id)?;
-            let v = &t.transform.translation.vector;
-            let q = &t.transform.rotation.coords; // [x, y, z, w]
-            for x in [v.x, v.y, v.z, q.x, q.y, q.z, q.w] {
-                w.f64(x);
-            }
+            write_isometry(&mut w, &t.transform)?;
         }
         Ok(w.into_bytes())
     }
@@ -55,20 +49,12 @@ impl TfMessage {
         for _ in 0..n {
             let (stamp_ns, frame_id) = read_header(&mut r)?;
             let child_frame_id = r.string()?;
-            let mut v = [0.0; 7];
-            for x in &mut v {
-                *x = r.f64()?;
-            }
-            if !v.iter().all(|x| x.is_finite()) {
-                return Err(r.error(format!("non-finite transform {v:?}")));
-            }
-            let q = unit_quaternion(Quaternion::new(v[6], v[3], v[4], v[5]))
-                .ok_or_else(|| r.error("zero rotation quaternion"))?;
+            let transform = read_isometry(&mut r)?;
             transforms.push(TransformStampedMsg {
                 stamp_ns,
                 frame_id,
                 child_frame_id,
-                transform: Isometry3::from_parts(Translation3::new(v[0], v[1], v[2]), q),
+                transform,
             });
         }
         r.finish()?;
