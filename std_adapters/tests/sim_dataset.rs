@@ -125,5 +125,11 @@ fn a_sequence_writes_consistent_outputs() {
     projector.pair().unwrap().copy_to(&mut pair).unwrap();
     assert_eq!(&images[..projection.pair_len()], &pair[..]);
     assert!(pair.iter().filter(|&&v| v > 0.0).count() > 100);
+    let json: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("tensors/projection.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(json["plane_h"], projection.plane_h);
+    assert_eq!(json["normalization"], "metric");
     let _ = std::fs::remove_dir_all(&dir);
 }

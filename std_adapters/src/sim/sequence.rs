@@ -12,15 +12,18 @@
 //!   (`tf2_msgs/msg/TFMessage`, `world` → `lidar`, so Foxglove places the clouds in `world`);
 //! * `tensors/`: `images.npy` f32 `[N, 1, 6H, W]` (the pair I_{k-1,k}), `targets.npy` f32
 //!   `[N, 12]` (the relative pose of eq. 1 in eq. 3 order, metres), `scales.npy` f32 `[N]`
-//!   (the pair's normalization scale: divide the translation by it for a range-scaled model)
-//!   and `frames.npy` i64 `[N]` (the index k of the newer frame).
+//!   (the pair's normalization scale: divide the translation by it for a range-scaled model),
+//!   `frames.npy` i64 `[N]` (the index k of the newer frame) and `projection.json` (the
+//!   projection configuration that made them).
 
 use super::scan::{Scan, Sensor, Simulator};
 use super::terrain::Terrain;
 use super::trajectory::Trajectory;
 use crate::io::IoError;
 use crate::io::{KittiCalib, KittiSequenceWriter, SequenceMcapWriter, TumWriter};
-use lidarpose_core::{Error as CoreError, ProjectionConfig, Projector, RelativePose};
+use lidarpose_core::{
+    Error as CoreError, Normalization, ProjectionConfig, Projector, RelativePose,
+};
 use nalgebra::Isometry3;
 use npyz::WriterBuilder;
 use rand::SeedableRng;
@@ -236,6 +239,9 @@ impl Tensors {
         write_npy(&dir.join("targets.npy"), &[n, 12], &self.targets)?;
         write_npy(&dir.join("scales.npy"), &[n], &self.scales)?;
         write_npy(&dir.join("frames.npy"), &[n], &self.frames)?;
+        let json = serde_json::to_string_pretty(&projection_json(&self.cfg)).unwrap_or_default();
+        let path = dir.join("projection.json");
+        fs::write(&path, json).map_err(|e| IoError::io(&path, e))?;
         Ok(())
     }
 }
@@ -259,4 +265,23 @@ fn write_npy<T: npyz::AutoSerialize + Copy>(
         .map_err(err)?;
     writer.extend(data.iter().copied()).map_err(err)?;
     writer.finish().map_err(err)
+}
+
+/// The projection that made the tensors, for the training code and the model metadata.
+pub fn projection_json(cfg: &ProjectionConfig) -> serde_json::Value {
+    let (normalization, hysteresis) = match cfg.normalization {
+        Normalization::Metric => ("metric", 0.0),
+        Normalization::RangeScaled { hysteresis } => ("range_scaled", hysteresis),
+    };
+    serde_json::json!({
+        "plane_h": cfg.plane_h,
+        "plane_w": cfg.plane_w,
+        "depth_cells": cfg.depth_cells,
+        "q_f": cfg.q_f,
+        "centre": cfg.centre,
+        "normalization": normalization,
+        "hysteresis": hysteresis,
+        "quantize_depth": cfg.quantize_depth,
+        "max_points": cfg.max_points,
+    })
 }

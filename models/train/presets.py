@@ -1,0 +1,94 @@
+"""Network presets (one code path): `paper` (Table 3 exactly), `cnn-only` (Table 5's
+comparison) and `flight` (the shipped default).
+
+Every preset maps the model contract's input `image` [B, 1, 6H, W] (the pair I_{k-1,k},
+I_{k-1} above I_k, eq. 6 and §3.4) to the 12 values of eq. 3, `[r11 r21 r31 r12 r22 r32
+r13 r23 r33 t1 t2 t3]`, carrying LSTM state (h, c) [layers, B, hidden] where it has one.
+"""
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+
+@dataclass(frozen=True)
+class Preset:
+    name: str
+    # Conv stack: (out_channels, kernel, stride, padding) per layer.
+    convs: tuple
+    fc: int
+    lstm_layers: int
+    lstm_hidden: int
+    head: int  # width of the final FC; its first 12 outputs are the pose (Table 3: 1024)
+    two_channel: bool  # take the pair as two channels (flight) or stacked (paper)
+
+
+PRESETS = {
+    # Table 3: 768x32 input; conv 5x5 s2 64/128/256 pad 3/2/2; FC 1024; LSTM 3x1000; FC 1024.
+    "paper": Preset("paper", ((64, 5, 2, 3), (128, 5, 2, 2), (256, 5, 2, 2)), 1024, 3, 1000, 1024, False),
+    # Table 5's CNN-only: the same CNN and FC, regression straight from FC1.
+    "cnn-only": Preset("cnn-only", ((64, 5, 2, 3), (128, 5, 2, 2), (256, 5, 2, 2)), 1024, 0, 0, 12, False),
+    # Flight: the two frames as channels, so every convolution sees the same spot of both;
+    # a deeper, narrower stack; an FC bridge; two stacked LSTMs; the regression head.
+    "flight": Preset("flight", ((16, 3, 1, 1), (32, 3, 2, 1), (48, 3, 2, 1), (64, 3, 2, 1), (96, 3, 2, 1)), 256, 2, 192, 12, True),
+}
+
+
+class PoseNet(nn.Module):
+    """CNN (+ LSTM) of a preset. `forward(image, h, c)` takes a batch of single steps;
+    `sequence(images, state)` runs [B, T, 1, 6H, W] for training."""
+
+    def __init__(self, preset: Preset, plane_h: int, plane_w: int, target_mean, target_std):
+        super().__init__()
+        self.preset = preset
+        self.plane_h, self.plane_w = plane_h, plane_w
+        c_in = 2 if preset.two_channel else 1
+        layers, h, w = [], (3 * plane_h if preset.two_channel else 6 * plane_h), plane_w
+        for out, k, s, p in preset.convs:
+            layers += [nn.Conv2d(c_in, out, k, s, p), nn.ReLU(inplace=True)]
+            c_in = out
+            h, w = (h + 2 * p - k) // s + 1, (w + 2 * p - k) // s + 1
+        self.cnn = nn.Sequential(*layers)
+        self.fc1 = nn.Sequential(nn.Flatten(), nn.Linear(c_in * h * w, preset.fc), nn.ReLU(inplace=True))
+        if preset.lstm_layers:
+            self.lstm = nn.LSTM(preset.fc, preset.lstm_hidden, preset.lstm_layers, batch_first=True)
+            self.head = nn.Linear(preset.lstm_hidden, preset.head)
+        else:
+            self.lstm = None
+            self.head = nn.Linear(preset.fc, preset.head)
+        # The network regresses normalized targets; the exported graph de-normalizes, so the
+        # ONNX output is the raw eq. 3 vector.
+        self.register_buffer("target_mean", torch.as_tensor(target_mean, dtype=torch.float32))
+        self.register_buffer("target_std", torch.as_tensor(target_std, dtype=torch.float32))
+
+    def features(self, image):
+        if self.preset.two_channel:
+            b, _, h6, w = image.shape
+            image = image.reshape(b, 2, h6 // 2, w)
+        return self.fc1(self.cnn(image))
+
+    def normalized(self, out):
+        return out[..., :12]
+
+    def denormalize(self, y):
+        return y * self.target_std + self.target_mean
+
+    def sequence(self, images, state=None):
+        """images [B, T, 1, 6H, W] -> normalized outputs [B, T, 12], new state."""
+        b, t = images.shape[:2]
+        f = self.features(images.reshape(b * t, *images.shape[2:])).reshape(b, t, -1)
+        if self.lstm is not None:
+            f, state = self.lstm(f, state)
+        return self.normalized(self.head(f)), state
+
+    def forward(self, image, h=None, c=None):
+        """One step, as exported: image [B,1,6H,W], h/c [layers,B,hidden] -> pose [B,12], h1, c1."""
+        f = self.features(image)
+        if self.lstm is None:
+            return self.denormalize(self.normalized(self.head(f)))
+        y, (h1, c1) = self.lstm(f.unsqueeze(1), (h, c))
+        return self.denormalize(self.normalized(self.head(y[:, 0]))), h1, c1
+
+
+def count(model):
+    return sum(p.numel() for p in model.parameters())
