@@ -1,0 +1,161 @@
+"""Train a preset on the simulator's dataset with truncated BPTT over whole sequences,
+early stopping on the validation split, then export ONNX (see export.py).
+
+    .venv/bin/python train.py --data ../../out/dataset --scenario lunar-descent \
+        --preset flight --out runs/flight-lunar
+
+Writes runs/<name>/: best.pt, history.json, loss.png, val_metrics.json.
+"""
+import argparse
+import json
+import math
+import random
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+import data
+import metrics
+from presets import PRESETS, PoseNet, count
+
+
+def batches(seqs, batch, rng):
+    order = list(range(len(seqs)))
+    rng.shuffle(order)
+    for i in range(0, len(order), batch):
+        yield [seqs[j] for j in order[i : i + batch]]
+
+
+def chunk_tensors(group, t0, length, images_t):
+    """Images, targets and mask of steps [t0, t0+length) of each sequence in the group."""
+    b = len(group)
+    shape = group[0].images.shape[1:]
+    x = torch.zeros((b, length, *shape))
+    y = torch.zeros((b, length, 12))
+    m = torch.zeros((b, length))
+    for i, s in enumerate(group):
+        n = max(0, min(length, len(s.targets) - t0))
+        if n:
+            x[i, :n] = images_t[s.name][t0 : t0 + n]
+            y[i, :n] = torch.from_numpy(s.targets[t0 : t0 + n])
+            m[i, :n] = 1.0
+    return x, y, m
+
+
+def run_sequence(model, s, images_t):
+    """Predicted eq. 3 values (network units) over a whole sequence, state from zero."""
+    with torch.no_grad():
+        out, _ = model.sequence(images_t[s.name].unsqueeze(0))
+    return model.denormalize(out[0]).numpy()
+
+
+def to_metres(pred, s, projection):
+    pred = pred.copy()
+    if projection["normalization"] == "range_scaled":
+        pred[:, 9:] *= s.scales[:, None]
+    return pred
+
+
+def evaluate(model, seqs, images_t, projection):
+    model.eval()
+    losses, errs = [], []
+    for s in seqs:
+        pred = run_sequence(model, s, images_t)
+        norm = (pred - model.target_mean.numpy()) / model.target_std.numpy()
+        tgt = (s.targets - model.target_mean.numpy()) / model.target_std.numpy()
+        losses.append(float(np.mean((norm - tgt) ** 2)))
+        errs.append(metrics.trajectory_errors(to_metres(pred, s, projection), s.targets_m))
+    model.train()
+    t_err = [e["t_error_pct"] for e in errs]
+    return float(np.mean(losses)), errs, float(np.mean(t_err))
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--data", type=Path, required=True)
+    ap.add_argument("--scenario", default="lunar-descent")
+    ap.add_argument("--preset", default="flight", choices=sorted(PRESETS))
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--epochs", type=int, default=40)
+    ap.add_argument("--minutes", type=float, default=55.0, help="wall-clock budget")
+    ap.add_argument("--batch", type=int, default=8)
+    ap.add_argument("--seq-len", type=int, default=16)
+    ap.add_argument("--lr", type=float, default=1e-3)
+    ap.add_argument("--patience", type=int, default=6)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--threads", type=int, default=2)
+    args = ap.parse_args()
+
+    torch.manual_seed(args.seed)
+    np.random.seed(args.seed)
+    rng = random.Random(args.seed)
+    torch.set_num_threads(args.threads)
+    args.out.mkdir(parents=True, exist_ok=True)
+    started = time.time()
+
+    train, projection = data.load(args.data, "train", args.scenario)
+    val, vproj = data.load(args.data, "val", args.scenario)
+    if vproj != projection:
+        raise ValueError("train and val were made with different projections")
+    all_t = np.concatenate([s.targets for s in train])
+    mean, std = all_t.mean(axis=0), all_t.std(axis=0) + 1e-6
+    model = PoseNet(PRESETS[args.preset], projection["plane_h"], projection["plane_w"], mean, std)
+    print(f"{args.preset}: {count(model):,} parameters; {len(train)} train / {len(val)} val sequences; "
+          f"{sum(len(s.targets) for s in train)} train pairs")
+    images_t = {s.name: torch.from_numpy(np.ascontiguousarray(s.images)) for s in train + val}
+    opt = torch.optim.Adam(model.parameters(), lr=args.lr)
+    mean_t, std_t = torch.from_numpy(mean), torch.from_numpy(std)
+    history, best, bad = [], math.inf, 0
+    for epoch in range(args.epochs):
+        t_ep, total, n = time.time(), 0.0, 0
+        for group in batches(train, args.batch, rng):
+            state = None
+            longest = max(len(s.targets) for s in group)
+            for t0 in range(0, longest, args.seq_len):
+                x, y, m = chunk_tensors(group, t0, args.seq_len, images_t)
+                out, state = model.sequence(x, state)
+                if state is not None:
+                    state = tuple(s.detach() for s in state)
+                yn = (y - mean_t) / std_t
+                loss = (((out - yn) ** 2).mean(dim=2) * m).sum() / m.sum().clamp(min=1.0)
+                opt.zero_grad()
+                loss.backward()
+                torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+                opt.step()
+                total, n = total + float(loss), n + 1
+        val_loss, errs, val_terr = evaluate(model, val, images_t, projection)
+        history.append({"epoch": epoch, "train_loss": total / max(n, 1), "val_loss": val_loss,
+                        "val_t_error_pct": val_terr, "seconds": time.time() - t_ep})
+        print(json.dumps(history[-1]), flush=True)
+        if val_loss < best:
+            best, bad = val_loss, 0
+            torch.save({"state": model.state_dict(), "preset": args.preset, "projection": projection,
+                        "mean": mean.tolist(), "std": std.tolist(), "epoch": epoch, "seed": args.seed}, args.out / "best.pt")
+            (args.out / "val_metrics.json").write_text(json.dumps(errs, indent=1))
+        else:
+            bad += 1
+        (args.out / "history.json").write_text(json.dumps(history, indent=1))
+        plot(history, args.out / "loss.png")
+        if bad >= args.patience or (time.time() - started) / 60 > args.minutes:
+            break
+    print(f"done in {(time.time() - started) / 60:.1f} min; best val loss {best:.4f}")
+
+
+def plot(history, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(1, 2, figsize=(9, 3.2))
+    e = [h["epoch"] for h in history]
+    ax[0].semilogy(e, [h["train_loss"] for h in history], label="train")
+    ax[0].semilogy(e, [h["val_loss"] for h in history], label="val")
+    ax[0].set_xlabel("epoch"); ax[0].set_ylabel("normalized MSE"); ax[0].legend()
+    ax[1].plot(e, [h["val_t_error_pct"] for h in history])
+    ax[1].set_xlabel("epoch"); ax[1].set_ylabel("val T_error (%)")
+    fig.tight_layout(); fig.savefig(path, dpi=100); plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()
