@@ -21,27 +21,43 @@ import metrics
 from presets import PRESETS, PoseNet, count
 
 
-def batches(seqs, batch, rng):
-    order = list(range(len(seqs)))
-    rng.shuffle(order)
-    for i in range(0, len(order), batch):
-        yield [seqs[j] for j in order[i : i + batch]]
+class Streams:
+    """Truncated BPTT over whole sequences with decorrelated batches: `batch` streams, each
+    walking one sequence chunk by chunk with its LSTM state carried across chunks (state
+    from zero at the sequence's first frame). A stream that ends takes a new random
+    sequence. Streams start at random phases, so a batch mixes altitudes instead of sweeping
+    every sequence from 1200 m down in lockstep (which drags the model along the descent)."""
 
+    def __init__(self, seqs, batch, rng):
+        self.seqs, self.rng = seqs, rng
+        self.cur = [rng.randrange(len(seqs)) for _ in range(batch)]
+        self.pos = [rng.randrange(len(seqs[c].targets)) // 2 for c in self.cur]
+        self.fresh = [True] * batch
+        self.state = None
 
-def chunk_tensors(group, t0, length, images_t):
-    """Images, targets and mask of steps [t0, t0+length) of each sequence in the group."""
-    b = len(group)
-    shape = group[0].images.shape[1:]
-    x = torch.zeros((b, length, *shape))
-    y = torch.zeros((b, length, 12))
-    m = torch.zeros((b, length))
-    for i, s in enumerate(group):
-        n = max(0, min(length, len(s.targets) - t0))
-        if n:
-            x[i, :n] = images_t[s.name][t0 : t0 + n]
-            y[i, :n] = torch.from_numpy(s.targets[t0 : t0 + n])
-            m[i, :n] = 1.0
-    return x, y, m
+    def next_chunk(self, length, images_t):
+        b = len(self.cur)
+        for i in range(b):
+            if self.pos[i] >= len(self.seqs[self.cur[i]].targets):
+                self.cur[i], self.pos[i], self.fresh[i] = self.rng.randrange(len(self.seqs)), 0, True
+        shape = self.seqs[0].images.shape[1:]
+        x, y, m = torch.zeros((b, length, *shape)), torch.zeros((b, length, 12)), torch.zeros((b, length))
+        for i in range(b):
+            s, t0 = self.seqs[self.cur[i]], self.pos[i]
+            k = min(length, len(s.targets) - t0)
+            x[i, :k] = images_t[s.name][t0 : t0 + k]
+            y[i, :k] = torch.from_numpy(s.targets[t0 : t0 + k])
+            m[i, :k] = 1.0
+            self.pos[i] += length
+        state = self.state
+        if state is not None:
+            keep = torch.tensor([0.0 if f else 1.0 for f in self.fresh]).view(1, b, 1)
+            state = tuple(t * keep for t in state)
+        self.fresh = [False] * b
+        return x, y, m, state
+
+    def keep(self, state):
+        self.state = None if state is None else tuple(t.detach() for t in state)
 
 
 def run_sequence(model, s, images_t):
@@ -108,23 +124,21 @@ def main():
     opt = torch.optim.Adam(model.parameters(), lr=args.lr)
     mean_t, std_t = torch.from_numpy(mean), torch.from_numpy(std)
     history, best, bad = [], math.inf, 0
+    steps = sum(len(s.targets) for s in train) // (args.batch * args.seq_len)
+    streams = Streams(train, args.batch, rng)
     for epoch in range(args.epochs):
         t_ep, total, n = time.time(), 0.0, 0
-        for group in batches(train, args.batch, rng):
-            state = None
-            longest = max(len(s.targets) for s in group)
-            for t0 in range(0, longest, args.seq_len):
-                x, y, m = chunk_tensors(group, t0, args.seq_len, images_t)
-                out, state = model.sequence(x, state)
-                if state is not None:
-                    state = tuple(s.detach() for s in state)
-                yn = (y - mean_t) / std_t
-                loss = (((out - yn) ** 2).mean(dim=2) * m).sum() / m.sum().clamp(min=1.0)
-                opt.zero_grad()
-                loss.backward()
-                torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
-                opt.step()
-                total, n = total + float(loss), n + 1
+        for _ in range(steps):
+            x, y, m, state = streams.next_chunk(args.seq_len, images_t)
+            out, state = model.sequence(x, state)
+            streams.keep(state)
+            yn = (y - mean_t) / std_t
+            loss = (((out - yn) ** 2).mean(dim=2) * m).sum() / m.sum().clamp(min=1.0)
+            opt.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+            opt.step()
+            total, n = total + float(loss.detach()), n + 1
         val_loss, errs, val_terr = evaluate(model, val, images_t, projection)
         history.append({"epoch": epoch, "train_loss": total / max(n, 1), "val_loss": val_loss,
                         "val_t_error_pct": val_terr, "seconds": time.time() - t_ep})

@@ -62,7 +62,7 @@ fn cell(v: f32, last: i32) -> usize {
 #[inline(always)]
 fn splat(plane: &mut [f32], index: usize, value: f32) {
     if let Some(px) = plane.get_mut(index) {
-        // Compiles to `maxss` (no branch, no NaN handling: both are finite here).
+        // A select, not `f32::max` (whose NaN handling costs; both values are finite here).
         *px = if value > *px { value } else { *px };
     }
 }

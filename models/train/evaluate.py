@@ -1,0 +1,79 @@
+"""Evaluate a checkpoint on a split (default: test, reported as measured, never tuned on):
+per-scenario Table 5-style rows (T_error, e^T, roll/pitch/yaw MAE and std), the rotation error
+against predicting no rotation, the translation error by range band, and the bias.
+
+    .venv/bin/python evaluate.py --data ../../out/dataset --checkpoint runs/flight-lunar/best.pt
+"""
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+import data
+import metrics
+from export import load
+from train import run_sequence, to_metres
+
+
+def angle_deg(v):
+    r = metrics.relative(v)[:3, :3]
+    return np.degrees(np.arccos(np.clip((np.trace(r) - 1) / 2, -1, 1)))
+
+
+def rel_rot_err_deg(a, b):
+    ra, rb = metrics.relative(a)[:3, :3], metrics.relative(b)[:3, :3]
+    return np.degrees(np.arccos(np.clip((np.trace(ra.T @ rb) - 1) / 2, -1, 1)))
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--data", type=Path, required=True)
+    ap.add_argument("--checkpoint", type=Path, required=True)
+    ap.add_argument("--split", default="test")
+    ap.add_argument("--scenario", default=None)
+    ap.add_argument("--out", type=Path, default=None)
+    a = ap.parse_args()
+    model, ck = load(a.checkpoint)
+    scenario = a.scenario or ("lunar-descent" if ck["projection"]["normalization"] == "range_scaled" else "drone-mockup")
+    seqs, projection = data.load(a.data, a.split, scenario)
+    if projection != ck["projection"]:
+        raise ValueError("the split was made with another projection than the model's")
+    torch.set_num_threads(2)
+    rows, rot_model, rot_zero, bands, resid = [], [], [], {}, []
+    for s in seqs:
+        images_t = {s.name: torch.from_numpy(np.ascontiguousarray(s.images))}
+        pred = to_metres(run_sequence(model, s, images_t), s, projection)
+        rows.append(metrics.trajectory_errors(pred, s.targets_m))
+        for p, g, sc in zip(pred, s.targets_m, s.scales):
+            rot_model.append(rel_rot_err_deg(p, g))
+            rot_zero.append(angle_deg(g))
+            err = np.linalg.norm(p[9:] - g[9:]) / max(np.linalg.norm(g[9:]), 1e-9)
+            band = "<100" if sc < 100 else "100-300" if sc < 300 else "300-1000" if sc < 1000 else ">1000"
+            bands.setdefault(band, []).append(err)
+        resid.append(pred - s.targets_m)
+    resid = np.concatenate(resid)
+    report = {
+        "checkpoint": str(a.checkpoint),
+        "split": a.split,
+        "scenario": scenario,
+        "sequences": len(seqs),
+        "t_error_pct_mean": float(np.mean([r["t_error_pct"] for r in rows])),
+        "t_error_pct_median": float(np.median([r["t_error_pct"] for r in rows])),
+        "e_t_m_mean": float(np.mean([r["e_t_m"] for r in rows])),
+        "rpy_mae_deg": np.mean([r["rpy_mae_deg"] for r in rows], axis=0).tolist(),
+        "rpy_std_deg": np.mean([r["rpy_std_deg"] for r in rows], axis=0).tolist(),
+        "rotation_error_deg_model": float(np.mean(rot_model)),
+        "rotation_error_deg_no_rotation": float(np.mean(rot_zero)),
+        "translation_rel_error_by_scale_band": {k: float(np.mean(v)) for k, v in sorted(bands.items())},
+        "bias_eq3": resid.mean(axis=0).tolist(),
+    }
+    text = json.dumps(report, indent=1)
+    print(text)
+    if a.out:
+        a.out.write_text(text)
+
+
+if __name__ == "__main__":
+    main()
