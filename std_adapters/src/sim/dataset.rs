@@ -218,10 +218,15 @@ pub fn run_dataset(
             let Some(first) = group.first() else {
                 return Ok(Vec::new());
             };
-            let scenario = scenario_named(first.scenario).unwrap_or(Scenario::LunarDescent);
-            let Some(terrain) = terrain(scenario, first.terrain_seed) else {
-                return Ok(Vec::new());
-            };
+            let scenario = scenario_named(first.scenario).ok_or_else(|| {
+                SequenceError::Terrain(format!("unknown scenario {}", first.scenario))
+            })?;
+            let terrain = terrain(scenario, first.terrain_seed).ok_or_else(|| {
+                SequenceError::Terrain(format!(
+                    "{} terrain {} failed to generate",
+                    first.scenario, first.terrain_seed
+                ))
+            })?;
             let mut entries = Vec::new();
             for spec in group {
                 let trajectory = flight(scenario, spec.trajectory_seed, &terrain);
@@ -255,7 +260,9 @@ pub fn run_dataset(
     for r in results {
         index.extend(r?);
     }
-    let json = serde_json::to_string_pretty(&index).unwrap_or_default();
+    let json = serde_json::to_string_pretty(&index).map_err(|e| {
+        SequenceError::Json(out.join("index.json").display().to_string(), e.to_string())
+    })?;
     std::fs::write(out.join("index.json"), json)
         .map_err(|e| crate::io::IoError::io(&out.join("index.json"), e))?;
     Ok(index)

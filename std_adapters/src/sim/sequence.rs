@@ -50,6 +50,12 @@ pub enum SequenceError {
     /// The projector refused its configuration.
     #[error("projection: {0}")]
     Projection(CoreError),
+    /// A terrain could not be made.
+    #[error("terrain: {0}")]
+    Terrain(String),
+    /// A JSON side file could not be serialized.
+    #[error("serializing {0}: {1}")]
+    Json(String, String),
 }
 
 /// Which outputs to write.
@@ -239,8 +245,9 @@ impl Tensors {
         write_npy(&dir.join("targets.npy"), &[n, 12], &self.targets)?;
         write_npy(&dir.join("scales.npy"), &[n], &self.scales)?;
         write_npy(&dir.join("frames.npy"), &[n], &self.frames)?;
-        let json = serde_json::to_string_pretty(&projection_json(&self.cfg)).unwrap_or_default();
         let path = dir.join("projection.json");
+        let json = serde_json::to_string_pretty(&projection_json(&self.cfg))
+            .map_err(|e| SequenceError::Json(path.display().to_string(), e.to_string()))?;
         fs::write(&path, json).map_err(|e| IoError::io(&path, e))?;
         Ok(())
     }
