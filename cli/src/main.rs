@@ -94,7 +94,7 @@ struct SimulateArgs {
 
 #[derive(Args)]
 struct DatasetArgs {
-    /// Output folder.
+    /// Output folder (sequences already in it are never overwritten: the run stops).
     #[arg(long, default_value = "out/dataset")]
     out: PathBuf,
     /// Trajectories in all, half per scenario.

@@ -131,5 +131,21 @@ fn a_sequence_writes_consistent_outputs() {
     .unwrap();
     assert_eq!(json["plane_h"], projection.plane_h);
     assert_eq!(json["normalization"], "metric");
+    // A second run into the same folder refuses before touching anything.
+    let before = std::fs::read(dir.join("poses_tum.txt")).unwrap();
+    let again = run_sequence(
+        &terrain,
+        dataset::default_sensor(scenario),
+        &trajectory,
+        4,
+        &dir,
+        &outputs,
+        |_, _| {},
+    );
+    assert!(matches!(
+        again,
+        Err(lidarpose_std::sim::sequence::SequenceError::Exists(_))
+    ));
+    assert_eq!(std::fs::read(dir.join("poses_tum.txt")).unwrap(), before);
     let _ = std::fs::remove_dir_all(&dir);
 }

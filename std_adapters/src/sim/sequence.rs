@@ -50,6 +50,9 @@ pub enum SequenceError {
     /// The projector refused its configuration.
     #[error("projection: {0}")]
     Projection(CoreError),
+    /// An output of the sequence exists already (it is never overwritten).
+    #[error("{0} exists already; not overwritten")]
+    Exists(String),
     /// A terrain could not be made.
     #[error("terrain: {0}")]
     Terrain(String),
@@ -97,6 +100,19 @@ pub fn run_sequence(
     outputs: &SequenceOutputs,
     mut progress: impl FnMut(usize, usize),
 ) -> Result<SequenceSummary, SequenceError> {
+    // Nothing already written is overwritten: refuse before creating any file.
+    let planned = [
+        (outputs.kitti, "calib.txt"),
+        (outputs.tum, "poses_tum.txt"),
+        (outputs.mcap, "sequence.mcap"),
+        (outputs.tensors.is_some(), "tensors"),
+    ];
+    for (wanted, name) in planned {
+        let path = dir.join(name);
+        if wanted && path.exists() {
+            return Err(SequenceError::Exists(path.display().to_string()));
+        }
+    }
     fs::create_dir_all(dir).map_err(|e| IoError::io(dir, e))?;
     let mount = sensor.mount();
     let rate = sensor.rate_hz();
