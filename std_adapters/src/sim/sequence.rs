@@ -213,7 +213,6 @@ fn pose_3x4(pose: &Isometry3<f64>) -> Vec<f64> {
 /// The training tensors of one sequence, kept in memory until written.
 struct Tensors {
     projector: Projector<Vec<f32>>,
-    cfg: ProjectionConfig,
     images: Vec<f32>,
     targets: Vec<f32>,
     scales: Vec<f32>,
@@ -226,7 +225,6 @@ impl Tensors {
     fn new(cfg: ProjectionConfig) -> Result<Self, CoreError> {
         Ok(Tensors {
             projector: Projector::with_owned_storage(cfg)?,
-            cfg,
             images: Vec::new(),
             targets: Vec::new(),
             scales: Vec::new(),
@@ -244,7 +242,8 @@ impl Tensors {
             return Ok(false);
         };
         let start = self.images.len();
-        self.images.resize(start + self.cfg.pair_len(), 0.0);
+        self.images
+            .resize(start + self.projector.config().pair_len(), 0.0);
         pair.copy_to(&mut self.images[start..])?;
         self.targets
             .extend(RelativePose::between(&older, w_t_l).to_eq3());
@@ -256,13 +255,14 @@ impl Tensors {
     fn write(&self, dir: &Path) -> Result<(), SequenceError> {
         fs::create_dir_all(dir).map_err(|e| IoError::io(dir, e))?;
         let n = self.scales.len() as u64;
-        let (h6, w) = (6 * self.cfg.plane_h as u64, self.cfg.plane_w as u64);
+        let cfg = self.projector.config();
+        let (h6, w) = (6 * cfg.plane_h as u64, cfg.plane_w as u64);
         write_npy(&dir.join("images.npy"), &[n, 1, h6, w], &self.images)?;
         write_npy(&dir.join("targets.npy"), &[n, 12], &self.targets)?;
         write_npy(&dir.join("scales.npy"), &[n], &self.scales)?;
         write_npy(&dir.join("frames.npy"), &[n], &self.frames)?;
         let path = dir.join("projection.json");
-        let json = serde_json::to_string_pretty(&projection_json(&self.cfg))
+        let json = serde_json::to_string_pretty(&projection_json(cfg))
             .map_err(|e| SequenceError::Json(path.display().to_string(), e.to_string()))?;
         fs::write(&path, json).map_err(|e| IoError::io(&path, e))?;
         Ok(())
