@@ -46,16 +46,23 @@ def main():
         images_t = {s.name: torch.from_numpy(np.ascontiguousarray(s.images))}
         pred = to_metres(run_sequence(model, s, images_t), s, projection)
         rows.append(metrics.trajectory_errors(pred, s.targets_m))
-        for p, g, sc in zip(pred, s.targets_m, s.scales):
+        n = len(pred)
+        for i, (p, g, sc) in enumerate(zip(pred, s.targets_m, s.scales)):
             rot_model.append(rel_rot_err_deg(p, g))
             rot_zero.append(angle_deg(g))
             err = np.linalg.norm(p[9:] - g[9:]) / max(np.linalg.norm(g[9:]), 1e-9)
-            band = "<100" if sc < 100 else "100-300" if sc < 300 else "300-1000" if sc < 1000 else ">1000"
+            if projection["normalization"] == "range_scaled":
+                # The pair scale is the median range, about the altitude.
+                band = "range <100 m" if sc < 100 else "range 100-300 m" if sc < 300 else "range 300-1000 m" if sc < 1000 else "range >1000 m"
+            else:
+                # Metric (drone): thirds of the descent, 2.5 m down to 0.3 m.
+                band = ("descent 1st third (high)", "descent 2nd third", "descent 3rd third (low)")[min(3 * i // n, 2)]
             bands.setdefault(band, []).append(err)
         resid.append(pred - s.targets_m)
     resid = np.concatenate(resid)
     report = {
         "checkpoint": str(a.checkpoint),
+        "preset": ck["preset"],
         "split": a.split,
         "scenario": scenario,
         "sequences": len(seqs),
@@ -66,7 +73,7 @@ def main():
         "rpy_std_deg": np.mean([r["rpy_std_deg"] for r in rows], axis=0).tolist(),
         "rotation_error_deg_model": float(np.mean(rot_model)),
         "rotation_error_deg_no_rotation": float(np.mean(rot_zero)),
-        "translation_rel_error_by_scale_band": {k: float(np.mean(v)) for k, v in sorted(bands.items())},
+        "translation_rel_error_by_altitude_band": {k: float(np.mean(v)) for k, v in sorted(bands.items())},
         "bias_eq3": resid.mean(axis=0).tolist(),
     }
     text = json.dumps(report, indent=1)

@@ -59,7 +59,27 @@ def export(model, ck, out: Path):
         entry.key, entry.value = k, v
     onnx.checker.check_model(m)
     onnx.save(m, str(out))
+    check_against_torch(model, args, out)
     return out.stat().st_size
+
+
+def check_against_torch(model, args, out: Path):
+    """The exported graph must reproduce the PyTorch model (on a random image and state)."""
+    import numpy as np
+    import onnxruntime as ort
+
+    g = torch.Generator().manual_seed(0)
+    probe = tuple(torch.rand(a.shape, generator=g) * (1.0 if i == 0 else 0.2) for i, a in enumerate(args))
+    with torch.no_grad():
+        want = model(*probe)
+    want = want if isinstance(want, tuple) else (want,)
+    sess = ort.InferenceSession(str(out), providers=["CPUExecutionProvider"])
+    feeds = {i.name: p.numpy() for i, p in zip(sess.get_inputs(), probe)}
+    got = sess.run(None, feeds)
+    worst = max(float(np.abs(gv - wv.numpy()).max()) for gv, wv in zip(got, want))
+    if worst > 1e-4:
+        raise SystemExit(f"{out}: onnxruntime differs from PyTorch by {worst:.3g}")
+    print(f"onnxruntime vs PyTorch: max |diff| {worst:.2g}")
 
 
 def main():

@@ -21,16 +21,22 @@ class Preset:
     lstm_hidden: int
     head: int  # width of the final FC; its first 12 outputs are the pose (Table 3: 1024)
     two_channel: bool  # take the pair as two channels (flight) or stacked (paper)
+    batch_norm: bool = False  # BatchNorm after each conv (folded into the conv at export)
 
+
+FLIGHT_CONVS = ((16, 3, 1, 1), (32, 3, 2, 1), (48, 3, 2, 1), (64, 3, 2, 1), (96, 3, 2, 1))
 
 PRESETS = {
     # Table 3: 768x32 input; conv 5x5 s2 64/128/256 pad 3/2/2; FC 1024; LSTM 3x1000; FC 1024.
     "paper": Preset("paper", ((64, 5, 2, 3), (128, 5, 2, 2), (256, 5, 2, 2)), 1024, 3, 1000, 1024, False),
-    # Table 5's CNN-only: the same CNN and FC, regression straight from FC1.
-    "cnn-only": Preset("cnn-only", ((64, 5, 2, 3), (128, 5, 2, 2), (256, 5, 2, 2)), 1024, 0, 0, 12, False),
+    # Table 5's CNN-only on the paper's CNN: the same CNN and FC, regression straight from FC1.
+    "paper-cnn-only": Preset("paper-cnn-only", ((64, 5, 2, 3), (128, 5, 2, 2), (256, 5, 2, 2)), 1024, 0, 0, 12, False),
     # Flight: the two frames as channels, so every convolution sees the same spot of both;
-    # a deeper, narrower stack; an FC bridge; two stacked LSTMs; the regression head.
-    "flight": Preset("flight", ((16, 3, 1, 1), (32, 3, 2, 1), (48, 3, 2, 1), (64, 3, 2, 1), (96, 3, 2, 1)), 256, 2, 192, 12, True),
+    # a deeper, narrower stack (batch-normalized); an FC bridge; two stacked LSTMs; the head.
+    "flight": Preset("flight", FLIGHT_CONVS, 256, 2, 192, 12, True, True),
+    # The shipped CNN-only comparison (Table 5's ablation on the flight network): the same
+    # CNN and FC bridge, the LSTMs replaced by one FC layer of the same width, no state.
+    "cnn-only": Preset("cnn-only", FLIGHT_CONVS, 256, 0, 192, 12, True, True),
 }
 
 
@@ -45,7 +51,10 @@ class PoseNet(nn.Module):
         c_in = 2 if preset.two_channel else 1
         layers, h, w = [], (3 * plane_h if preset.two_channel else 6 * plane_h), plane_w
         for out, k, s, p in preset.convs:
-            layers += [nn.Conv2d(c_in, out, k, s, p), nn.ReLU(inplace=True)]
+            layers.append(nn.Conv2d(c_in, out, k, s, p, bias=not preset.batch_norm))
+            if preset.batch_norm:
+                layers.append(nn.BatchNorm2d(out))
+            layers.append(nn.ReLU(inplace=True))
             c_in = out
             h, w = (h + 2 * p - k) // s + 1, (w + 2 * p - k) // s + 1
         self.cnn = nn.Sequential(*layers)
@@ -53,6 +62,11 @@ class PoseNet(nn.Module):
         if preset.lstm_layers:
             self.lstm = nn.LSTM(preset.fc, preset.lstm_hidden, preset.lstm_layers, batch_first=True)
             self.head = nn.Linear(preset.lstm_hidden, preset.head)
+        elif preset.lstm_hidden:
+            # CNN-only with an FC layer in the LSTMs' place.
+            self.lstm = None
+            self.head = nn.Sequential(nn.Linear(preset.fc, preset.lstm_hidden), nn.ReLU(inplace=True),
+                                      nn.Linear(preset.lstm_hidden, preset.head))
         else:
             self.lstm = None
             self.head = nn.Linear(preset.fc, preset.head)

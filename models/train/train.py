@@ -60,6 +60,16 @@ class Streams:
         self.state = None if state is None else tuple(t.detach() for t in state)
 
 
+def target_normalization(targets):
+    """Per-value mean and std of the 12 eq. 3 targets, except that the nine rotation entries
+    share one std (that of the off-diagonal entries): the diagonal entries, 1 − θ²/2, vary
+    by ~1e-5, and normalizing them by their own std would make the loss chase noise in
+    values that carry almost no information."""
+    mean, std = targets.mean(axis=0), targets.std(axis=0) + 1e-6
+    std[:9] = std[[1, 2, 3, 5, 6, 7]].mean()
+    return mean, std
+
+
 def run_sequence(model, s, images_t):
     """Predicted eq. 3 values (network units) over a whole sequence, state from zero."""
     with torch.no_grad():
@@ -99,9 +109,11 @@ def main():
     ap.add_argument("--batch", type=int, default=8)
     ap.add_argument("--seq-len", type=int, default=16)
     ap.add_argument("--lr", type=float, default=1e-3)
-    ap.add_argument("--patience", type=int, default=6)
+    ap.add_argument("--patience", type=int, default=8)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--val-sequences", type=int, default=0, help="validate on the first N only (a short run)")
+    ap.add_argument("--max-steps", type=int, default=0, help="stop after this many steps (a short run)")
     args = ap.parse_args()
 
     torch.manual_seed(args.seed)
@@ -113,10 +125,11 @@ def main():
 
     train, projection = data.load(args.data, "train", args.scenario)
     val, vproj = data.load(args.data, "val", args.scenario)
+    if args.val_sequences:
+        val = val[: args.val_sequences]
     if vproj != projection:
         raise ValueError("train and val were made with different projections")
-    all_t = np.concatenate([s.targets for s in train])
-    mean, std = all_t.mean(axis=0), all_t.std(axis=0) + 1e-6
+    mean, std = target_normalization(np.concatenate([s.targets for s in train]))
     model = PoseNet(PRESETS[args.preset], projection["plane_h"], projection["plane_w"], mean, std)
     print(f"{args.preset}: {count(model):,} parameters; {len(train)} train / {len(val)} val sequences; "
           f"{sum(len(s.targets) for s in train)} train pairs")
@@ -126,9 +139,16 @@ def main():
     history, best, bad = [], math.inf, 0
     steps = sum(len(s.targets) for s in train) // (args.batch * args.seq_len)
     streams = Streams(train, args.batch, rng)
+    done_steps = 0
     for epoch in range(args.epochs):
         t_ep, total, n = time.time(), 0.0, 0
         for _ in range(steps):
+            if (args.max_steps and done_steps >= args.max_steps) or (time.time() - started) / 60 > args.minutes:
+                break
+            # Cosine decay of the learning rate over the wall-clock budget, to lr/20.
+            frac = min((time.time() - started) / 60 / args.minutes, 1.0)
+            for g in opt.param_groups:
+                g["lr"] = args.lr * (0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * frac)))
             x, y, m, state = streams.next_chunk(args.seq_len, images_t)
             out, state = model.sequence(x, state)
             streams.keep(state)
@@ -138,10 +158,11 @@ def main():
             loss.backward()
             torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
             opt.step()
-            total, n = total + float(loss.detach()), n + 1
+            total, n, done_steps = total + float(loss.detach()), n + 1, done_steps + 1
         val_loss, errs, val_terr = evaluate(model, val, images_t, projection)
         history.append({"epoch": epoch, "train_loss": total / max(n, 1), "val_loss": val_loss,
-                        "val_t_error_pct": val_terr, "seconds": time.time() - t_ep})
+                        "val_t_error_pct": val_terr, "seconds": time.time() - t_ep,
+                        "elapsed_min": (time.time() - started) / 60, "steps": done_steps})
         print(json.dumps(history[-1]), flush=True)
         if val_loss < best:
             best, bad = val_loss, 0
@@ -152,9 +173,9 @@ def main():
             bad += 1
         (args.out / "history.json").write_text(json.dumps(history, indent=1))
         plot(history, args.out / "loss.png")
-        if bad >= args.patience or (time.time() - started) / 60 > args.minutes:
+        if bad >= args.patience or (time.time() - started) / 60 > args.minutes or (args.max_steps and done_steps >= args.max_steps):
             break
-    print(f"done in {(time.time() - started) / 60:.1f} min; best val loss {best:.4f}")
+    print(f"done in {(time.time() - started) / 60:.1f} min, {done_steps} steps; best val loss {best:.4f}")
 
 
 def plot(history, path):

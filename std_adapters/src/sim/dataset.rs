@@ -80,18 +80,27 @@ impl Default for DatasetConfig {
     }
 }
 
-/// The default training projection of each scenario's sensor: the paper's 128 × 32 planes;
-/// the drone's VLP-16 metric at q_f = 20 with the window over the ground below (Velodyne x
-/// points down); the lander's flash LiDAR range-scaled, the window around range 1 along
-/// the boresight (optical z) and q_f so that the ±10° field of view fills the rows.
+/// The default training projection of each scenario's sensor (the `flight` models'
+/// inputs; chosen on the validation split, see models/MODEL_CARD.md):
+/// * drone: the VLP-16 metric at q_f = 20 on the paper's 128 × 32 planes, the window over
+///   the ground below (Velodyne x points down), depth kept continuous: the frame-to-frame
+///   descent (about 1.4 cm) is under a 5 cm cell, so quantizing depth would hide it;
+/// * lander: the flash LiDAR range-scaled on square 64 × 64 planes around range 1 along the
+///   boresight (optical z), q_f = 180 so that the ±10° field of view (±0.176 s) fills both
+///   axes of the boresight plane, depth continuous. (The paper's 128 × 32 at q_f = 320 saw
+///   only ±0.05 s across track, about the lateral motion of five frames.)
 pub fn default_projection(scenario: Scenario) -> ProjectionConfig {
     match scenario {
         Scenario::DroneMockup => ProjectionConfig {
             centre: [1.4, 0.0, 0.0],
+            quantize_depth: false,
             ..ProjectionConfig::default()
         },
         Scenario::LunarDescent => ProjectionConfig {
-            q_f: 320.0,
+            plane_h: 64,
+            plane_w: 64,
+            depth_cells: 64,
+            q_f: 180.0,
             centre: [0.0, 0.0, 1.0],
             normalization: Normalization::RangeScaled { hysteresis: 0.05 },
             quantize_depth: false,

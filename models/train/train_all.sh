@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# Trains every shipped model from scratch on 2 CPU cores, one after another, then exports
+# them (run from models/train, after `lidarpose dataset`; logs under runs/<name>/train.log).
+#   bash train_all.sh ../../out/dataset ../../out/dataset-paper
+set -euo pipefail
+data=${1:?dataset folder}
+paper_data=${2:-$1}
+py=.venv/bin/python
+train() { # name preset scenario minutes [extra...]
+  local name=$1 preset=$2 scenario=$3 minutes=$4; shift 4
+  mkdir -p runs/$name
+  echo "== $name: $preset on $scenario, $minutes min budget ($(date -u +%H:%M:%S))"
+  /usr/bin/time -v $py train.py --data "$data" --scenario $scenario --preset $preset \
+    --minutes $minutes --out runs/$name "$@" > runs/$name/train.log 2>&1
+  $py export.py --checkpoint runs/$name/best.pt --out runs/$name/model.onnx
+}
+train flight-lunar flight lunar-descent ${LUNAR_MIN:-40}
+train flight-drone flight drone-mockup ${DRONE_MIN:-35}
+train cnn-only-lunar cnn-only lunar-descent ${CNN_MIN:-15}
+train cnn-only-drone cnn-only drone-mockup ${CNN_MIN:-15}
+data=$paper_data train paper-lunar paper lunar-descent 4 --max-steps 40 --val-sequences 2 --batch 2 --seq-len 8
+echo "== all done ($(date -u +%H:%M:%S))"
