@@ -3,7 +3,11 @@
 //! Planned here, each by its own issue: golden-output checks against onnxruntime, timing
 //! budgets (wall time and instruction counts), the paper's accuracy metrics (T_error, e^T,
 //! roll/pitch/yaw errors, with evo-compatible definitions), reports and Monte Carlo
-//! campaigns, and the `lidarpose` / `lidarpose-verify` binaries. Nothing is implemented yet.
+//! campaigns, and the `lidarpose` / `lidarpose-verify` binaries. So far: [`shipped`], the
+//! shipped models' golden manifest and arrays.
 #![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+pub mod shipped;
 
 pub use lidarpose_std as std_adapters;
