@@ -22,9 +22,16 @@ class Preset:
     head: int  # width of the final FC; its first 12 outputs are the pose (Table 3: 1024)
     two_channel: bool  # take the pair as two channels (flight) or stacked (paper)
     batch_norm: bool = False  # BatchNorm after each conv (folded into the conv at export)
+    # Flight: a third input channel, the masked difference (I_k − I_{k-1}) where both frames
+    # have a return; and per-plane global average pools of every conv block's output fed to
+    # FC1 beside the flattened map. A mean depth change over a plane is what the boresight
+    # translation is (on validation the masked mean difference of the XY plane alone
+    # correlates with t_z/s at −0.996), and a strided conv stack with a flatten cannot form
+    # such a precise global mean.
+    pooled_skips: bool = False
 
 
-FLIGHT_CONVS = ((16, 3, 1, 1), (32, 3, 2, 1), (48, 3, 2, 1), (64, 3, 2, 1), (96, 3, 2, 1))
+FLIGHT_CONVS = ((16, 3, 1, 1), (32, 3, 2, 1), (48, 3, 2, 1), (64, 3, 2, 1), (64, 3, 2, 1))
 
 PRESETS = {
     # Table 3: 768x32 input; conv 5x5 s2 64/128/256 pad 3/2/2; FC 1024; LSTM 3x1000; FC 1024.
@@ -33,10 +40,10 @@ PRESETS = {
     "paper-cnn-only": Preset("paper-cnn-only", ((64, 5, 2, 3), (128, 5, 2, 2), (256, 5, 2, 2)), 1024, 0, 0, 12, False),
     # Flight: the two frames as channels, so every convolution sees the same spot of both;
     # a deeper, narrower stack (batch-normalized); an FC bridge; two stacked LSTMs; the head.
-    "flight": Preset("flight", FLIGHT_CONVS, 256, 2, 192, 12, True, True),
+    "flight": Preset("flight", FLIGHT_CONVS, 256, 2, 192, 12, True, True, True),
     # The shipped CNN-only comparison (Table 5's ablation on the flight network): the same
     # CNN and FC bridge, the LSTMs replaced by one FC layer of the same width, no state.
-    "cnn-only": Preset("cnn-only", FLIGHT_CONVS, 256, 0, 192, 12, True, True),
+    "cnn-only": Preset("cnn-only", FLIGHT_CONVS, 256, 0, 192, 12, True, True, True),
 }
 
 
@@ -48,17 +55,21 @@ class PoseNet(nn.Module):
         super().__init__()
         self.preset = preset
         self.plane_h, self.plane_w = plane_h, plane_w
-        c_in = 2 if preset.two_channel else 1
-        layers, h, w = [], (3 * plane_h if preset.two_channel else 6 * plane_h), plane_w
+        c_in = (3 if preset.pooled_skips else 2) if preset.two_channel else 1
+        blocks, h, w = [], (3 * plane_h if preset.two_channel else 6 * plane_h), plane_w
         for out, k, s, p in preset.convs:
-            layers.append(nn.Conv2d(c_in, out, k, s, p, bias=not preset.batch_norm))
+            layers = [nn.Conv2d(c_in, out, k, s, p, bias=not preset.batch_norm)]
             if preset.batch_norm:
                 layers.append(nn.BatchNorm2d(out))
             layers.append(nn.ReLU(inplace=True))
+            blocks.append(nn.Sequential(*layers))
             c_in = out
             h, w = (h + 2 * p - k) // s + 1, (w + 2 * p - k) // s + 1
-        self.cnn = nn.Sequential(*layers)
-        self.fc1 = nn.Sequential(nn.Flatten(), nn.Linear(c_in * h * w, preset.fc), nn.ReLU(inplace=True))
+            if preset.pooled_skips and h % 3:
+                raise ValueError(f"pooled skips need each block's height divisible by 3 planes (got {h})")
+        self.cnn = nn.ModuleList(blocks)
+        skips = 3 * sum(c[0] for c in preset.convs) if preset.pooled_skips else 0
+        self.fc1 = nn.Sequential(nn.Linear(c_in * h * w + skips, preset.fc), nn.ReLU(inplace=True))
         if preset.lstm_layers:
             self.lstm = nn.LSTM(preset.fc, preset.lstm_hidden, preset.lstm_layers, batch_first=True)
             self.head = nn.Linear(preset.lstm_hidden, preset.head)
@@ -76,10 +87,22 @@ class PoseNet(nn.Module):
         self.register_buffer("target_std", torch.as_tensor(target_std, dtype=torch.float32))
 
     def features(self, image):
+        b = image.shape[0]
         if self.preset.two_channel:
-            b, _, h6, w = image.shape
-            image = image.reshape(b, 2, h6 // 2, w)
-        return self.fc1(self.cnn(image))
+            older, newer = image.reshape(b, 2, 3 * self.plane_h, self.plane_w).split(1, dim=1)
+            if self.preset.pooled_skips:
+                both = (older > 0).float() * (newer > 0).float()
+                image = torch.cat([older, newer, (newer - older) * both], dim=1)
+            else:
+                image = torch.cat([older, newer], dim=1)
+        x, pooled = image, []
+        for block in self.cnn:
+            x = block(x)
+            if self.preset.pooled_skips:
+                # Per-plane means: the map's three vertical thirds are XY, XZ, YZ.
+                c, hh, ww = x.shape[1:]
+                pooled.append(x.reshape(b, c, 3, (hh // 3) * ww).mean(dim=3).reshape(b, 3 * c))
+        return self.fc1(torch.cat([x.reshape(b, -1)] + pooled, dim=1))
 
     def normalized(self, out):
         return out[..., :12]

@@ -18,5 +18,6 @@ train flight-lunar flight lunar-descent ${LUNAR_MIN:-40}
 train flight-drone flight drone-mockup ${DRONE_MIN:-35}
 train cnn-only-lunar cnn-only lunar-descent ${CNN_MIN:-15}
 train cnn-only-drone cnn-only drone-mockup ${CNN_MIN:-15}
-data=$paper_data train paper-lunar paper lunar-descent 4 --max-steps 40 --val-sequences 2 --batch 2 --seq-len 8
+# The paper preset (Table 3 exactly, 768x32 input) needs the 128x32 dataset: a short run.
+[[ ${SKIP_PAPER:-0} == 1 ]] || data=$paper_data train paper-lunar paper lunar-descent 6 --max-steps 40 --val-sequences 2 --batch 2 --seq-len 8
 echo "== all done ($(date -u +%H:%M:%S))"

@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# After train_all.sh: evaluate every run on the validation split (selection) and the test
+# split (reported as measured), copy the exported models into models/ and compute their
+# goldens with onnxruntime. Run from models/train:  bash ship.sh ../../out/dataset
+set -euo pipefail
+data=${1:?dataset folder}
+py=.venv/bin/python
+declare -A ship=([flight-lunar]=flight [flight-drone]=flight_drone [cnn-only-lunar]=cnn_only [cnn-only-drone]=cnn_only_drone)
+for run in flight-lunar flight-drone cnn-only-lunar cnn-only-drone; do
+  for split in val test; do
+    $py evaluate.py --data "$data" --checkpoint runs/$run/best.pt --split $split --out runs/$run/${split}_report.json > /dev/null
+  done
+  cp runs/$run/model.onnx ../${ship[$run]}.onnx
+done
+first_test() { python3 -c "import json,sys; print(next(e['name'] for e in json.load(open('$data/index.json')) if e['split']=='test' and e['scenario']=='$1'))"; }
+rm -rf ../golden
+$py golden.py --data "$data" --sequence "$(first_test lunar-descent)" --name lunar --models ../flight.onnx ../cnn_only.onnx --out ../golden
+$py golden.py --data "$data" --sequence "$(first_test drone-mockup)" --name drone --models ../flight_drone.onnx ../cnn_only_drone.onnx --out ../golden
+$py tables.py runs/*/val_report.json runs/*/test_report.json
