@@ -70,6 +70,17 @@ def target_normalization(targets):
     return mean, std
 
 
+def pose_loss(out, target, mask, t_weight):
+    """Loss on the 12 normalized eq. 3 values: the mean squared error of the nine rotation
+    entries and that of the three translation entries, the latter weighted by `t_weight`.
+    (A plain mean over the 12 let the frame-to-frame attitude jitter, which the network
+    can barely see, make 75 % of the loss: on the training split the first runs left the
+    translation underfit at 17 % error where a linear fit of one image statistic reaches 4 %.)"""
+    se = (out - target) ** 2
+    per = se[..., :9].mean(dim=-1) + t_weight * se[..., 9:].mean(dim=-1)
+    return (per * mask).sum() / mask.sum().clamp(min=1.0)
+
+
 def run_sequence(model, s, images_t):
     """Predicted eq. 3 values (network units) over a whole sequence, state from zero."""
     with torch.no_grad():
@@ -84,14 +95,15 @@ def to_metres(pred, s, projection):
     return pred
 
 
-def evaluate(model, seqs, images_t, projection):
+def evaluate(model, seqs, images_t, projection, t_weight=2.0):
     model.eval()
     losses, errs = [], []
     for s in seqs:
         pred = run_sequence(model, s, images_t)
         norm = (pred - model.target_mean.numpy()) / model.target_std.numpy()
         tgt = (s.targets - model.target_mean.numpy()) / model.target_std.numpy()
-        losses.append(float(np.mean((norm - tgt) ** 2)))
+        se = (norm - tgt) ** 2
+        losses.append(float(se[:, :9].mean() + t_weight * se[:, 9:].mean()))
         errs.append(metrics.trajectory_errors(to_metres(pred, s, projection), s.targets_m))
     model.train()
     t_err = [e["t_error_pct"] for e in errs]
@@ -110,6 +122,7 @@ def main():
     ap.add_argument("--seq-len", type=int, default=16)
     ap.add_argument("--lr", type=float, default=1e-3)
     ap.add_argument("--patience", type=int, default=8)
+    ap.add_argument("--t-weight", type=float, default=2.0, help="translation against rotation in the loss")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--val-sequences", type=int, default=0, help="validate on the first N only (a short run)")
@@ -153,13 +166,13 @@ def main():
             out, state = model.sequence(x, state)
             streams.keep(state)
             yn = (y - mean_t) / std_t
-            loss = (((out - yn) ** 2).mean(dim=2) * m).sum() / m.sum().clamp(min=1.0)
+            loss = pose_loss(out, yn, m, args.t_weight)
             opt.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
             opt.step()
             total, n, done_steps = total + float(loss.detach()), n + 1, done_steps + 1
-        val_loss, errs, val_terr = evaluate(model, val, images_t, projection)
+        val_loss, errs, val_terr = evaluate(model, val, images_t, projection, args.t_weight)
         history.append({"epoch": epoch, "train_loss": total / max(n, 1), "val_loss": val_loss,
                         "val_t_error_pct": val_terr, "seconds": time.time() - t_ep,
                         "elapsed_min": (time.time() - started) / 60, "steps": done_steps})
