@@ -29,6 +29,10 @@ class Preset:
     # correlates with t_z/s at −0.996), and a strided conv stack with a flatten cannot form
     # such a precise global mean.
     pooled_skips: bool = False
+    # A correlation layer (flight): for each plane and each shift within ±`correlation`
+    # pixels, statistics of the newer frame against the shifted older one (PairCorrelation),
+    # batch-normalized and fed to FC1. Zero: none.
+    correlation: int = 0
 
 
 FLIGHT_CONVS = ((16, 3, 1, 1), (32, 3, 2, 1), (48, 3, 2, 1), (64, 3, 2, 1), (64, 3, 2, 1))
@@ -40,11 +44,41 @@ PRESETS = {
     "paper-cnn-only": Preset("paper-cnn-only", ((64, 5, 2, 3), (128, 5, 2, 2), (256, 5, 2, 2)), 1024, 0, 0, 12, False),
     # Flight: the two frames as channels, so every convolution sees the same spot of both;
     # a deeper, narrower stack (batch-normalized); an FC bridge; two stacked LSTMs; the head.
-    "flight": Preset("flight", FLIGHT_CONVS, 256, 2, 192, 12, True, True, True),
+    "flight": Preset("flight", FLIGHT_CONVS, 256, 2, 192, 12, True, True, True, 4),
     # The shipped CNN-only comparison (Table 5's ablation on the flight network): the same
     # CNN and FC bridge, the LSTMs replaced by one FC layer of the same width, no state.
-    "cnn-only": Preset("cnn-only", FLIGHT_CONVS, 256, 0, 192, 12, True, True, True),
+    "cnn-only": Preset("cnn-only", FLIGHT_CONVS, 256, 0, 192, 12, True, True, True, 4),
 }
+
+
+class PairCorrelation(nn.Module):
+    """A correlation layer over the pair: for each of the three planes and each shift
+    (dy, dx) in [-r, r]², over the pixels where both frames have a return, the mean and the
+    variance of I_k(p) − I_{k-1}(p − (dy, dx)). The variance is smallest at the shift that
+    best aligns the frames (the lateral motion, in pixels), the mean at that shift is the
+    depth change along the plane's depth axis. Static slices only, so it exports to plain
+    ONNX Slice/Mul/ReduceSum nodes."""
+
+    def __init__(self, plane_h: int, plane_w: int, radius: int):
+        super().__init__()
+        self.h, self.w, self.r = plane_h, plane_w, radius
+        self.features = 3 * 2 * (2 * radius + 1) ** 2
+
+    def forward(self, older, newer):
+        b, h, w = older.shape[0], self.h, self.w
+        a, n = older.reshape(b, 3, h, w), newer.reshape(b, 3, h, w)
+        ma, mn = (a > 0).float(), (n > 0).float()
+        feats = []
+        for dy in range(-self.r, self.r + 1):
+            for dx in range(-self.r, self.r + 1):
+                yn, ya = slice(max(dy, 0), h + min(dy, 0)), slice(max(-dy, 0), h + min(-dy, 0))
+                xn, xa = slice(max(dx, 0), w + min(dx, 0)), slice(max(-dx, 0), w + min(-dx, 0))
+                m = mn[:, :, yn, xn] * ma[:, :, ya, xa]
+                d = (n[:, :, yn, xn] - a[:, :, ya, xa]) * m
+                count = m.sum(dim=(2, 3)).clamp(min=1.0)
+                mean = d.sum(dim=(2, 3)) / count
+                feats += [mean, (d * d).sum(dim=(2, 3)) / count - mean * mean]
+        return torch.cat(feats, dim=1)
 
 
 class PoseNet(nn.Module):
@@ -69,6 +103,12 @@ class PoseNet(nn.Module):
                 raise ValueError(f"pooled skips need each block's height divisible by 3 planes (got {h})")
         self.cnn = nn.ModuleList(blocks)
         skips = 3 * sum(c[0] for c in preset.convs) if preset.pooled_skips else 0
+        if preset.correlation:
+            self.corr = PairCorrelation(plane_h, plane_w, preset.correlation)
+            self.corr_norm = nn.BatchNorm1d(self.corr.features)
+            skips += self.corr.features
+        else:
+            self.corr = None
         self.fc1 = nn.Sequential(nn.Linear(c_in * h * w + skips, preset.fc), nn.ReLU(inplace=True))
         if preset.lstm_layers:
             self.lstm = nn.LSTM(preset.fc, preset.lstm_hidden, preset.lstm_layers, batch_first=True)
@@ -96,6 +136,8 @@ class PoseNet(nn.Module):
             else:
                 image = torch.cat([older, newer], dim=1)
         x, pooled = image, []
+        if self.corr is not None:
+            pooled.append(self.corr_norm(self.corr(older, newer)))
         for block in self.cnn:
             x = block(x)
             if self.preset.pooled_skips:
