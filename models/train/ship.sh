@@ -8,7 +8,9 @@ py=.venv/bin/python
 declare -A ship=([flight-lunar]=flight [flight-drone]=flight_drone [cnn-only-lunar]=cnn_only [cnn-only-drone]=cnn_only_drone)
 for run in flight-lunar flight-drone cnn-only-lunar cnn-only-drone; do
   for split in val test; do
-    $py evaluate.py --data "$data" --checkpoint runs/$run/best.pt --split $split --out runs/$run/${split}_report.json > /dev/null
+    report=runs/$run/${split}_report.json
+    # A report newer than its checkpoint is kept (evaluation is the slow part).
+    [[ $report -nt runs/$run/best.pt ]] || $py evaluate.py --data "$data" --checkpoint runs/$run/best.pt --split $split --out $report > /dev/null
   done
   cp runs/$run/model.onnx ../${ship[$run]}.onnx
 done
