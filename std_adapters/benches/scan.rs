@@ -11,7 +11,8 @@
 //!
 //! `cargo bench -p lidarpose-std --bench scan`
 
-use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use criterion::measurement::WallTime;
+use criterion::{criterion_group, criterion_main, BenchmarkGroup, Criterion, Throughput};
 use lidarpose_std::sim::terrain::craters::CraterField;
 use lidarpose_std::sim::terrain::roughness::{Boulders, Roughness};
 use lidarpose_std::sim::terrain::Dem;
@@ -58,49 +59,64 @@ fn drone_terrain(seed: u64) -> Terrain {
     Terrain::new(vec![Surface::new(dem)]).expect("one level")
 }
 
-fn simulate_scan(c: &mut Criterion) {
-    let mut group = c.benchmark_group("simulate_scan");
-
-    let terrain = drone_terrain(1);
-    let flight = Trajectory::random(Scenario::DroneMockup, 1);
-    // A quarter of the way down: about 2.2 m up, near the origin.
-    let stamp = 0.25 * flight.duration();
-    let vlp16 = Sensor::Vlp16(Vlp16::default());
-    let sim = Simulator::new(&terrain, vlp16.clone(), vlp16.mount(), true, 1);
-    let mut rng = ChaCha8Rng::seed_from_u64(2);
-    let p = sim.sensor_pose(&flight, stamp).translation.vector;
-    let points = sim.scan(&flight, stamp, &mut rng).points.len();
+/// Times one scan of `sensor` (default mount, noise on) at `stamp` along `flight`.
+fn bench_sensor(
+    group: &mut BenchmarkGroup<'_, WallTime>,
+    name: &str,
+    terrain: &Terrain,
+    sensor: Sensor,
+    flight: &Trajectory,
+    stamp: f64,
+    rng: &mut ChaCha8Rng,
+) {
+    let sim = Simulator::new(terrain, sensor.clone(), sensor.mount(), true, 1);
+    let p = sim.sensor_pose(flight, stamp).translation.vector;
+    let points = sim.scan(flight, stamp, rng).points.len();
     eprintln!(
-        "vlp16_dem4096: sensor at ({:.2}, {:.2}, {:.2}) m, {} beams, {points} returns",
+        "{name}: sensor at ({:.2}, {:.2}, {:.2}) m, {} beams, {points} returns",
         p.x,
         p.y,
         p.z,
-        vlp16.beams()
+        sensor.beams()
     );
-    group.throughput(Throughput::Elements(vlp16.beams() as u64));
-    group.bench_function("vlp16_dem4096", |b| {
-        b.iter(|| black_box(sim.scan(&flight, stamp, &mut rng)))
+    group.throughput(Throughput::Elements(sensor.beams() as u64));
+    group.bench_function(name, |b| {
+        b.iter(|| black_box(sim.scan(flight, stamp, &mut *rng)))
     });
-    drop(terrain);
+}
+
+fn simulate_scan(c: &mut Criterion) {
+    let mut group = c.benchmark_group("simulate_scan");
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+
+    let flight = Trajectory::random(Scenario::DroneMockup, 1);
+    // A quarter of the way down: about 2.2 m up, near the origin. The DEM is dropped before
+    // the lunar terrain is built.
+    let vlp16 = Sensor::Vlp16(Vlp16::default());
+    let stamp = 0.25 * flight.duration();
+    bench_sensor(
+        &mut group,
+        "vlp16_dem4096",
+        &drone_terrain(1),
+        vlp16,
+        &flight,
+        stamp,
+        &mut rng,
+    );
 
     let lunar = LunarConfig::default().generate(1).expect("lunar terrain");
     let descent = Trajectory::random(Scenario::LunarDescent, 1);
-    let stamp = 0.6 * descent.duration();
     let flash = Sensor::Flash(Flash::default());
-    let sim = Simulator::new(&lunar, flash.clone(), flash.mount(), true, 1);
-    let p = sim.sensor_pose(&descent, stamp).translation.vector;
-    let points = sim.scan(&descent, stamp, &mut rng).points.len();
-    eprintln!(
-        "flash_lunar: sensor at ({:.1}, {:.1}, {:.1}) m, {} beams, {points} returns",
-        p.x,
-        p.y,
-        p.z,
-        flash.beams()
+    let stamp = 0.6 * descent.duration();
+    bench_sensor(
+        &mut group,
+        "flash_lunar",
+        &lunar,
+        flash,
+        &descent,
+        stamp,
+        &mut rng,
     );
-    group.throughput(Throughput::Elements(flash.beams() as u64));
-    group.bench_function("flash_lunar", |b| {
-        b.iter(|| black_box(sim.scan(&descent, stamp, &mut rng)))
-    });
     group.finish();
 }
 
