@@ -103,6 +103,8 @@ class PoseNet(nn.Module):
                 raise ValueError(f"pooled skips need each block's height divisible by 3 planes (got {h})")
         self.cnn = nn.ModuleList(blocks)
         skips = 3 * sum(c[0] for c in preset.convs) if preset.pooled_skips else 0
+        if preset.correlation and not preset.two_channel:
+            raise ValueError("the correlation layer needs the pair as channels")
         if preset.correlation:
             self.corr = PairCorrelation(plane_h, plane_w, preset.correlation)
             self.corr_norm = nn.BatchNorm1d(self.corr.features)

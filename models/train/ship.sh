@@ -6,7 +6,7 @@ set -euo pipefail
 data=${1:?dataset folder}
 py=.venv/bin/python
 declare -A ship=([flight-lunar]=flight [flight-drone]=flight_drone [cnn-only-lunar]=cnn_only [cnn-only-drone]=cnn_only_drone)
-for run in flight-lunar flight-drone cnn-only-lunar cnn-only-drone; do
+for run in "${!ship[@]}"; do
   for split in val test; do
     report=runs/$run/${split}_report.json
     # A report newer than its checkpoint is kept (evaluation is the slow part).
@@ -18,4 +18,6 @@ first_test() { python3 -c "import json,sys; print(next(e['name'] for e in json.l
 rm -rf ../golden
 $py golden.py --data "$data" --sequence "$(first_test lunar-descent)" --name lunar --models ../flight.onnx ../cnn_only.onnx --out ../golden
 $py golden.py --data "$data" --sequence "$(first_test drone-mockup)" --name drone --models ../flight_drone.onnx ../cnn_only_drone.onnx --out ../golden
-$py tables.py runs/*/val_report.json runs/*/test_report.json
+reports=()
+for run in "${!ship[@]}"; do reports+=(runs/$run/val_report.json runs/$run/test_report.json); done
+$py tables.py "${reports[@]}"

@@ -29,7 +29,7 @@ def main():
             for r in rs:
                 print(row(r.get("preset", Path(r["_path"]).parent.name), r))
             for r in rs:
-                bands = ", ".join(f"{k}: {100 * v:.1f} %" for k, v in r.get("translation_rel_error_by_altitude_band", r.get("translation_rel_error_by_scale_band", {})).items())
+                bands = ", ".join(f"{k}: {100 * v:.1f} %" for k, v in r["translation_rel_error_by_altitude_band"].items())
                 b = r["bias_eq3"]
                 print(f"\n- {r.get('preset', Path(r['_path']).parent.name)}: per-frame translation error by band: {bands}; "
                       f"translation bias (m, mean over frames) [{b[9]:.3g}, {b[10]:.3g}, {b[11]:.3g}]")
