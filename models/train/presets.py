@@ -26,7 +26,7 @@ class Preset:
     # have a return; and per-plane global average pools of every conv block's output fed to
     # FC1 beside the flattened map. A mean depth change over a plane is what the boresight
     # translation is (on validation the masked mean difference of the XY plane alone
-    # correlates with t_z/s at −0.996), and a strided conv stack with a flatten cannot form
+    # correlates with t_z/s at −0.990), and a strided conv stack with a flatten cannot form
     # such a precise global mean.
     pooled_skips: bool = False
     # A correlation layer (flight): for each plane and each shift within ±`correlation`

@@ -75,7 +75,8 @@ def pose_loss(out, target, mask, t_weight):
     entries and that of the three translation entries, the latter weighted by `t_weight`.
     (A plain mean over the 12 let the frame-to-frame attitude jitter, which the network
     can barely see, make 75 % of the loss: on the training split the first runs left the
-    translation underfit at 17 % error where a linear fit of one image statistic reaches 4 %.)"""
+    translation underfit at 17 % error, while one image statistic correlates with t_z/s at −0.990:
+    see diagnose.py.)"""
     se = (out - target) ** 2
     per = se[..., :9].mean(dim=-1) + t_weight * se[..., 9:].mean(dim=-1)
     return (per * mask).sum() / mask.sum().clamp(min=1.0)
