@@ -25,11 +25,29 @@ pub enum Error {
     NonFinite = 6,
     /// A matrix given to `so3` is (numerically) rank deficient: no unique rotation is near it.
     RankDeficient = 7,
+    /// The scan holds more points than the capacity set at init (nothing was projected).
+    ScanTooLarge = 8,
+    /// The scan's timestamp is not after the previous accepted scan's (nothing was projected).
+    TimeBackwards = 9,
+    /// The model could not be read or parsed (missing file, corrupt bytes, not ONNX).
+    ModelUnreadable = 10,
+    /// The model parsed but breaks the contract: version, metadata, input/output names or
+    /// shapes differ from the projection configuration it is asked to serve.
+    ModelMismatch = 11,
+    /// The runtime failed while running the network (the state is kept as before the frame).
+    Inference = 12,
+    /// The frame arena ran out: the frame was served from the system allocator and its
+    /// result discarded; the state is kept as before the frame. Init with a larger arena.
+    ArenaExhausted = 13,
+    /// A required pointer argument was null (C ABI).
+    NullPointer = 14,
+    /// A panic was caught at the C boundary; the handle should be freed.
+    Panic = 15,
 }
 
 impl Error {
     /// Every variant, in code order.
-    pub const ALL: [Error; 7] = [
+    pub const ALL: [Error; 15] = [
         Error::InvalidConfig,
         Error::BufferSize,
         Error::EmptyScan,
@@ -37,6 +55,14 @@ impl Error {
         Error::DegenerateScale,
         Error::NonFinite,
         Error::RankDeficient,
+        Error::ScanTooLarge,
+        Error::TimeBackwards,
+        Error::ModelUnreadable,
+        Error::ModelMismatch,
+        Error::Inference,
+        Error::ArenaExhausted,
+        Error::NullPointer,
+        Error::Panic,
     ];
 
     /// The numeric status code (never 0, which means success at the C boundary).
@@ -49,17 +75,30 @@ impl Error {
         Error::ALL.iter().copied().find(|e| e.code() == code)
     }
 
-    /// A short, static, human-readable description.
-    pub const fn as_str(self) -> &'static str {
+    /// A short, static, human-readable description, NUL-terminated for the C ABI.
+    pub const fn as_cstr(self) -> &'static core::ffi::CStr {
         match self {
-            Error::InvalidConfig => "configuration value out of range",
-            Error::BufferSize => "buffer length does not match the configuration",
-            Error::EmptyScan => "scan holds no points",
-            Error::NoValidPoints => "no finite point inside the projection window",
-            Error::DegenerateScale => "range scale is zero or not finite",
-            Error::NonFinite => "matrix holds NaN or infinity",
-            Error::RankDeficient => "matrix is rank deficient",
+            Error::InvalidConfig => c"configuration value out of range",
+            Error::BufferSize => c"buffer length does not match the configuration",
+            Error::EmptyScan => c"scan holds no points",
+            Error::NoValidPoints => c"no finite point inside the projection window",
+            Error::DegenerateScale => c"range scale is zero or not finite",
+            Error::NonFinite => c"matrix holds NaN or infinity",
+            Error::RankDeficient => c"matrix is rank deficient",
+            Error::ScanTooLarge => c"scan holds more points than the capacity set at init",
+            Error::TimeBackwards => c"scan timestamp is not after the previous scan's",
+            Error::ModelUnreadable => c"model file could not be read or parsed",
+            Error::ModelMismatch => c"model does not match the contract or the projection",
+            Error::Inference => c"network inference failed",
+            Error::ArenaExhausted => c"frame arena exhausted",
+            Error::NullPointer => c"null pointer argument",
+            Error::Panic => c"internal panic caught at the C boundary",
         }
+    }
+
+    /// [`Error::as_cstr`] as a `str` (the texts are ASCII).
+    pub fn as_str(self) -> &'static str {
+        self.as_cstr().to_str().unwrap_or("")
     }
 }
 

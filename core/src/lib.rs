@@ -56,12 +56,20 @@
 #[cfg(feature = "std")]
 extern crate std;
 
+#[cfg(feature = "capi")]
+pub mod capi;
+#[cfg(feature = "tract")]
+pub mod engine;
 pub mod error;
+pub mod health;
 pub mod pose;
 pub mod projection;
 pub mod so3;
 
+#[cfg(feature = "tract")]
+pub use engine::{Engine, EngineConfig, Estimate, InitError};
 pub use error::Error;
+pub use health::Health;
 pub use pose::{PoseAccumulator, RelativePose};
 pub use projection::{
     FrameReport, FrameStats, Normalization, PairView, ProjectionConfig, Projector,

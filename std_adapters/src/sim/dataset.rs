@@ -10,7 +10,7 @@ use super::sensor::{Flash, Vlp16};
 use super::sequence::{run_sequence, SequenceError, SequenceOutputs, SequenceSummary};
 use super::terrain::{LunarConfig, MockupConfig, Terrain};
 use super::trajectory::{Scenario, Trajectory};
-use lidarpose_core::{Normalization, ProjectionConfig};
+use lidarpose_core::ProjectionConfig;
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -80,32 +80,13 @@ impl Default for DatasetConfig {
     }
 }
 
-/// The default training projection of each scenario's sensor (the `flight` models'
-/// inputs; chosen on the validation split, see models/MODEL_CARD.md):
-/// * drone: the VLP-16 metric at q_f = 20 on the paper's 128 × 32 planes, the window over
-///   the ground below (Velodyne x points down), depth kept continuous: the frame-to-frame
-///   descent (about 1.4 cm) is under a 5 cm cell, so quantizing depth would hide it;
-/// * lander: the flash LiDAR range-scaled on square 64 × 64 planes around range 1 along the
-///   boresight (optical z), q_f = 180 so that the ±10° field of view (±0.176 s) fills both
-///   axes of the boresight plane, depth continuous. (The paper's 128 × 32 at q_f = 320 saw
-///   only ±0.05 s across track, about the lateral motion of five frames.)
+/// The default training projection of each scenario's sensor, the `flight` models' inputs:
+/// [`ProjectionConfig::vlp16_drone`] and [`ProjectionConfig::flash_lunar`] (their docs say
+/// why; chosen on the validation split, see models/MODEL_CARD.md).
 pub fn default_projection(scenario: Scenario) -> ProjectionConfig {
     match scenario {
-        Scenario::DroneMockup => ProjectionConfig {
-            centre: [1.4, 0.0, 0.0],
-            quantize_depth: false,
-            ..ProjectionConfig::default()
-        },
-        Scenario::LunarDescent => ProjectionConfig {
-            plane_h: 64,
-            plane_w: 64,
-            depth_cells: 64,
-            q_f: 180.0,
-            centre: [0.0, 0.0, 1.0],
-            normalization: Normalization::RangeScaled { hysteresis: 0.05 },
-            quantize_depth: false,
-            ..ProjectionConfig::default()
-        },
+        Scenario::DroneMockup => ProjectionConfig::vlp16_drone(),
+        Scenario::LunarDescent => ProjectionConfig::flash_lunar(),
     }
 }
 

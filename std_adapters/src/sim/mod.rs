@@ -2,6 +2,7 @@
 //! and scans.
 
 pub mod dataset;
+pub mod descent;
 pub mod raycast;
 pub mod render;
 pub mod scan;
@@ -10,6 +11,7 @@ pub mod sequence;
 pub mod terrain;
 pub mod trajectory;
 
+pub use descent::{Descent, Frame, Frames};
 pub use raycast::{Ray, Surface};
 pub use scan::{FlashImages, Scan, ScanPoint, Sensor, Simulator};
 pub use sensor::{Flash, Vlp16};

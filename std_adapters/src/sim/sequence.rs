@@ -16,7 +16,8 @@
 //!   `frames.npy` i64 `[N]` (the index k of the newer frame) and `projection.json` (the
 //!   projection configuration that made them).
 
-use super::scan::{Scan, Sensor, Simulator};
+use super::descent::{frames, Frame};
+use super::scan::{Scan, Sensor};
 use super::terrain::Terrain;
 use super::trajectory::Trajectory;
 use crate::io::IoError;
@@ -26,8 +27,6 @@ use lidarpose_core::{
 };
 use nalgebra::Isometry3;
 use npyz::WriterBuilder;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use std::fs;
 use std::io::BufWriter;
 use std::path::Path;
@@ -114,11 +113,10 @@ pub fn run_sequence(
         }
     }
     fs::create_dir_all(dir).map_err(|e| IoError::io(dir, e))?;
-    let mount = sensor.mount();
-    let rate = sensor.rate_hz();
-    let sim = Simulator::new(terrain, sensor, mount, true, seed);
-    let frames = (trajectory.duration() * rate).floor() as usize;
-    let t_t_l0 = sim.sensor_pose(trajectory, 0.0);
+    let mut scans = frames(terrain, sensor, trajectory, seed);
+    let mount = scans.mount();
+    let t_t_l0 = scans.terrain_t_world();
+    let frames = scans.len();
     let mut kitti = None;
     let mut tum = if outputs.tum {
         Some(TumWriter::create(&dir.join("poses_tum.txt"))?)
@@ -143,7 +141,6 @@ pub fn run_sequence(
         Some(cfg) => Some(Tensors::new(cfg).map_err(SequenceError::Projection)?),
         None => None,
     };
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut summary = SequenceSummary {
         frames,
         pairs: 0,
@@ -152,10 +149,14 @@ pub fn run_sequence(
         path_length: 0.0,
     };
     let mut previous: Option<Isometry3<f64>> = None;
-    for k in 0..frames {
-        let stamp = k as f64 / rate;
-        let scan = sim.scan(trajectory, stamp, &mut rng);
-        let w_t_l = t_t_l0.inverse() * scan.pose;
+    for frame in scans.by_ref() {
+        let Frame {
+            index: k,
+            stamp,
+            t_ns,
+            w_t_l,
+            scan,
+        } = frame;
         let xyzi: Vec<[f32; 4]> = scan
             .points
             .iter()
@@ -169,7 +170,7 @@ pub fn run_sequence(
             t.push(stamp, &w_t_l)?;
         }
         if let Some(m) = mcap.as_mut() {
-            let ns = (stamp * 1e9).round() as u64;
+            let ns = t_ns;
             m.write_cloud("/lidar/points", ns, "lidar", &xyzi)?;
             m.write_pose("/ground_truth/pose", ns, "world", &w_t_l)?;
             m.write_transform("/tf", ns, "world", "lidar", &w_t_l)?;

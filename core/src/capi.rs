@@ -1,0 +1,407 @@
+//! The C ABI (feature `capi`): the engine behind an opaque handle. `include/lidarpose.h` is
+//! generated from this file by cbindgen (`lidarpose-capi`'s header test regenerates and
+//! diffs it); the C library is the `lidarpose-capi` crate (staticlib and cdylib), which also
+//! installs the frame arena as its global allocator.
+//!
+//! Rules, repeated in the header:
+//! * Every function returns a `lidarpose_status` (0 = `LIDARPOSE_STATUS_OK`); output
+//!   arguments are written only on success.
+//! * Null pointers are checked and refused with `LIDARPOSE_STATUS_NULL_POINTER`.
+//! * No panic crosses the boundary: each entry point runs inside `catch_unwind`. A handle
+//!   that caught one answers `LIDARPOSE_STATUS_PANIC` until it is freed.
+//! * Ownership: `lidarpose_new` allocates the handle (at init), `lidarpose_free` releases it;
+//!   the caller keeps ownership of every buffer it passes, which is only read during the call.
+//! * Threads: a handle is used by one thread at a time (calls on one handle must not overlap);
+//!   distinct handles may be used concurrently from distinct threads.
+#![allow(unsafe_code)]
+
+use core::ffi::{c_char, CStr};
+use std::boxed::Box;
+use std::cell::RefCell;
+use std::ffi::CString;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::Path;
+
+use nalgebra::{Matrix3, Rotation3};
+
+use crate::engine::{Engine, EngineConfig};
+use crate::error::Error;
+use crate::health::Health;
+
+/// Status of every call. The numbers are the core's `Error` codes; 0 is success. A code is
+/// never reused for another meaning.
+#[repr(u32)]
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum Status {
+    /// Success.
+    Ok = 0,
+    /// A configuration value is out of range.
+    InvalidConfig = 1,
+    /// An internal buffer length does not match the configuration.
+    BufferSize = 2,
+    /// `n == 0`: the scan holds no points.
+    EmptyScan = 3,
+    /// No finite point inside the projection window (for example all NaN).
+    NoValidPoints = 4,
+    /// The range scale is zero or not finite.
+    DegenerateScale = 5,
+    /// The network produced NaN or infinity.
+    NonFinite = 6,
+    /// The network's rotation block is rank deficient.
+    RankDeficient = 7,
+    /// `n` is above the capacity (`max_points`) set at `lidarpose_new`.
+    ScanTooLarge = 8,
+    /// `t_ns` is not after the previous accepted scan's.
+    TimeBackwards = 9,
+    /// The model file is missing, unreadable, or not ONNX.
+    ModelUnreadable = 10,
+    /// The model breaks the contract or does not match the configured projection.
+    ModelMismatch = 11,
+    /// The runtime failed while running the network.
+    Inference = 12,
+    /// The frame arena ran out; the frame's result was discarded. Use a larger arena.
+    ArenaExhausted = 13,
+    /// A required pointer argument was null.
+    NullPointer = 14,
+    /// A panic was caught inside the library; free the handle.
+    Panic = 15,
+}
+
+impl From<Error> for Status {
+    fn from(e: Error) -> Status {
+        match e {
+            Error::InvalidConfig => Status::InvalidConfig,
+            Error::BufferSize => Status::BufferSize,
+            Error::EmptyScan => Status::EmptyScan,
+            Error::NoValidPoints => Status::NoValidPoints,
+            Error::DegenerateScale => Status::DegenerateScale,
+            Error::NonFinite => Status::NonFinite,
+            Error::RankDeficient => Status::RankDeficient,
+            Error::ScanTooLarge => Status::ScanTooLarge,
+            Error::TimeBackwards => Status::TimeBackwards,
+            Error::ModelUnreadable => Status::ModelUnreadable,
+            Error::ModelMismatch => Status::ModelMismatch,
+            Error::Inference => Status::Inference,
+            Error::ArenaExhausted => Status::ArenaExhausted,
+            Error::NullPointer => Status::NullPointer,
+            Error::Panic => Status::Panic,
+        }
+    }
+}
+
+/// The sensor profile: it picks the projection the shipped models were trained with and the
+/// nominal frame period.
+#[repr(u32)]
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum Sensor {
+    /// Flash LiDAR, lunar descent (models/flight.onnx): range-scaled 64 × 64 planes, 2 Hz.
+    FlashLunar = 0,
+    /// Velodyne VLP-16, drone (models/flight_drone.onnx): metric 128 × 32 planes, 10 Hz.
+    Vlp16Drone = 1,
+}
+
+/// Init-time configuration. Fill it with `lidarpose_config_default`, then change fields.
+#[repr(C)]
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct Config {
+    /// A `lidarpose_sensor` value.
+    pub sensor: u32,
+    /// Scan capacity in points; a larger scan is refused. 0: the profile's (131072).
+    pub max_points: u32,
+    /// Non-zero: apply `extrinsic`.
+    pub has_extrinsic: u32,
+    /// E, row-major: rotation from the input's sensor frame to the frame the model was
+    /// trained in. Applied to the points, undone on the output. Must be a rotation
+    /// (orthonormal to 1e-4, det +1).
+    pub extrinsic: [f32; 9],
+    /// Nominal frame period, ns, for the frame-gap flag. 0: the profile's.
+    pub frame_period_ns: u64,
+    /// Frame arena bytes reserved at init. 0: 32 MiB.
+    pub arena_bytes: u64,
+}
+
+/// One estimate. All frames as in `lidarpose-core`'s `pose` module.
+#[repr(C)]
+#[derive(Copy, Clone, Debug, Default, PartialEq)]
+pub struct CEstimate {
+    /// R of eq. 1 (`S_{k+1} = R S_k + T`), row-major, from the previous scan's frame into
+    /// this one's, in the input's sensor frame.
+    pub rotation: [f32; 9],
+    /// T of eq. 1, metres.
+    pub translation: [f32; 3],
+    /// W_T_L(k) position, metres, W = the sensor frame of the sequence's first scan.
+    pub position: [f64; 3],
+    /// W_T_L(k) orientation as a unit quaternion, `w, x, y, z`.
+    pub orientation: [f64; 4],
+    /// The network's 12 raw outputs (eq. 3), model frame, before so3 and scaling.
+    pub raw: [f32; 12],
+    /// The health word.
+    pub health: Health,
+}
+
+/// The opaque engine handle.
+pub struct Handle {
+    engine: Engine,
+    poisoned: bool,
+}
+
+std::thread_local! {
+    static LAST_ERROR: RefCell<Option<CString>> = const { RefCell::new(None) };
+}
+
+fn set_last_error(msg: &str) {
+    let c = CString::new(msg.replace('\0', " ")).ok();
+    let _ = LAST_ERROR.try_with(|e| *e.borrow_mut() = c);
+}
+
+fn guard(f: impl FnOnce() -> Status) -> Status {
+    catch_unwind(AssertUnwindSafe(f)).unwrap_or(Status::Panic)
+}
+
+fn engine_config(cfg: &Config) -> Result<EngineConfig, Error> {
+    let mut ec = match cfg.sensor {
+        0 => EngineConfig::flash_lunar(),
+        1 => EngineConfig::vlp16_drone(),
+        _ => return Err(Error::InvalidConfig),
+    };
+    if cfg.max_points > 0 {
+        ec.projection.max_points = cfg.max_points as usize;
+    }
+    if cfg.frame_period_ns > 0 {
+        ec.frame_period_ns = cfg.frame_period_ns;
+    }
+    if cfg.arena_bytes > 0 {
+        ec.arena_bytes = usize::try_from(cfg.arena_bytes).map_err(|_| Error::InvalidConfig)?;
+    }
+    if cfg.has_extrinsic != 0 {
+        let m = Matrix3::from_row_slice(&cfg.extrinsic);
+        let orthonormal = (m.transpose() * m - Matrix3::identity()).norm() <= 1e-4;
+        if !(m.iter().all(|v| v.is_finite()) && orthonormal && m.determinant() > 0.0) {
+            return Err(Error::InvalidConfig);
+        }
+        ec.extrinsic = Some(Rotation3::from_matrix_unchecked(m));
+    }
+    Ok(ec)
+}
+
+/// Fills `out` with the defaults of `sensor` (a `lidarpose_sensor`).
+///
+/// # Safety
+/// `out` is null or points to writable memory for one `lidarpose_config`.
+#[no_mangle]
+pub unsafe extern "C" fn lidarpose_config_default(sensor: u32, out: *mut Config) -> Status {
+    guard(|| {
+        if out.is_null() {
+            return Status::NullPointer;
+        }
+        if sensor > Sensor::Vlp16Drone as u32 {
+            return Status::InvalidConfig;
+        }
+        let cfg = Config {
+            sensor,
+            max_points: 0,
+            has_extrinsic: 0,
+            extrinsic: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+            frame_period_ns: 0,
+            arena_bytes: 0,
+        };
+        // SAFETY: `out` is non-null and writable per the contract.
+        unsafe { out.write(cfg) };
+        Status::Ok
+    })
+}
+
+/// Loads and validates the ONNX model at `model_path` (UTF-8, NUL-terminated) for `config`
+/// and writes a new handle to `*out`. All memory is allocated here. On failure `*out` is
+/// untouched and `lidarpose_last_error()` says what was wrong.
+///
+/// # Safety
+/// `model_path` is null or a NUL-terminated string; `config` is null or points to a
+/// `lidarpose_config`; `out` is null or writable.
+#[no_mangle]
+pub unsafe extern "C" fn lidarpose_new(
+    model_path: *const c_char,
+    config: *const Config,
+    out: *mut *mut Handle,
+) -> Status {
+    guard(|| {
+        if model_path.is_null() || config.is_null() || out.is_null() {
+            set_last_error("a pointer argument is null");
+            return Status::NullPointer;
+        }
+        // SAFETY: non-null and NUL-terminated per the contract.
+        let path = unsafe { CStr::from_ptr(model_path) };
+        let Ok(path) = path.to_str() else {
+            set_last_error("model_path is not UTF-8");
+            return Status::InvalidConfig;
+        };
+        // SAFETY: non-null and valid per the contract.
+        let cfg = unsafe { *config };
+        let ec = match engine_config(&cfg) {
+            Ok(ec) => ec,
+            Err(e) => {
+                set_last_error("configuration out of range (sensor, extrinsic or arena)");
+                return e.into();
+            }
+        };
+        match Engine::from_path(Path::new(path), ec) {
+            Ok(engine) => {
+                let handle = Box::new(Handle {
+                    engine,
+                    poisoned: false,
+                });
+                // SAFETY: `out` is non-null and writable per the contract.
+                unsafe { out.write(Box::into_raw(handle)) };
+                Status::Ok
+            }
+            Err(e) => {
+                set_last_error(&std::format!("{e}"));
+                e.code.into()
+            }
+        }
+    })
+}
+
+/// Frees a handle from `lidarpose_new`. Null is accepted and ignored.
+///
+/// # Safety
+/// `handle` is null or a handle from `lidarpose_new` that is not used again.
+#[no_mangle]
+pub unsafe extern "C" fn lidarpose_free(handle: *mut Handle) {
+    if handle.is_null() {
+        return;
+    }
+    let _ = catch_unwind(AssertUnwindSafe(|| {
+        // SAFETY: the handle came from `Box::into_raw` in `lidarpose_new`.
+        drop(unsafe { Box::from_raw(handle) });
+    }));
+}
+
+/// Runs one scan: `n` points of `xyz[3 * i + 0..3]` (x, y, z in metres, in the input's
+/// sensor frame), taken at `t_ns`, and writes the estimate to `*out` on success. A failed
+/// scan (empty, over capacity, all invalid, time going backwards, ...) changes no state:
+/// the next good scan carries on.
+///
+/// # Safety
+/// `handle` is null or live; `xyz` is null or readable for `3 * n` floats; `out` is null or
+/// writable.
+#[no_mangle]
+pub unsafe extern "C" fn lidarpose_push_scan(
+    handle: *mut Handle,
+    xyz: *const f32,
+    n: usize,
+    t_ns: u64,
+    out: *mut CEstimate,
+) -> Status {
+    guard(|| {
+        if handle.is_null() || xyz.is_null() || out.is_null() {
+            return Status::NullPointer;
+        }
+        // SAFETY: live handle, used by one thread at a time, per the contract.
+        let h = unsafe { &mut *handle };
+        if h.poisoned {
+            return Status::Panic;
+        }
+        if n == 0 {
+            return Status::EmptyScan;
+        }
+        if n > h.engine.config().projection.max_points {
+            return Status::ScanTooLarge;
+        }
+        // SAFETY: `xyz` holds 3n floats; `[f32; 3]` has the alignment of `f32`.
+        let points = unsafe { core::slice::from_raw_parts(xyz.cast::<[f32; 3]>(), n) };
+        let result = catch_unwind(AssertUnwindSafe(|| h.engine.step(points, t_ns)));
+        let estimate = match result {
+            Ok(Ok(e)) => e,
+            Ok(Err(e)) => return e.into(),
+            Err(_) => {
+                h.poisoned = true;
+                return Status::Panic;
+            }
+        };
+        let r = estimate.relative.rotation.matrix();
+        let q = estimate.pose.rotation;
+        let t = estimate.pose.translation.vector;
+        let c = CEstimate {
+            rotation: [
+                r.m11, r.m12, r.m13, r.m21, r.m22, r.m23, r.m31, r.m32, r.m33,
+            ],
+            translation: estimate.relative.translation.into(),
+            position: [t.x, t.y, t.z],
+            orientation: [q.w, q.i, q.j, q.k],
+            raw: estimate.raw,
+            health: estimate.health,
+        };
+        // SAFETY: `out` is non-null and writable per the contract.
+        unsafe { out.write(c) };
+        Status::Ok
+    })
+}
+
+/// Forgets the sequence: zero LSTM state, empty projector, W reset. The next scan is a
+/// reset frame (`LIDARPOSE_HEALTH_RESET`).
+///
+/// # Safety
+/// `handle` is null or live.
+#[no_mangle]
+pub unsafe extern "C" fn lidarpose_reset(handle: *mut Handle) -> Status {
+    guard(|| {
+        if handle.is_null() {
+            return Status::NullPointer;
+        }
+        // SAFETY: live handle per the contract.
+        let h = unsafe { &mut *handle };
+        if h.poisoned {
+            return Status::Panic;
+        }
+        h.engine.reset();
+        Status::Ok
+    })
+}
+
+/// The library version, its tract version and the model contract it implements. Static.
+#[no_mangle]
+pub extern "C" fn lidarpose_version() -> *const c_char {
+    const V: &CStr = c"lidarpose 0.1.0 (tract 0.23.10, model contract 1)";
+    V.as_ptr()
+}
+
+/// A static description of a status code (unknown codes included). Never null.
+#[no_mangle]
+pub extern "C" fn lidarpose_status_str(status: u32) -> *const c_char {
+    let s: &CStr = match Error::from_code(status) {
+        _ if status == Status::Ok as u32 => c"ok",
+        Some(e) => e.as_cstr(),
+        None => c"unknown status",
+    };
+    s.as_ptr()
+}
+
+/// What the last failed `lidarpose_new` on this thread found wrong (for example which
+/// metadata field differs), or "" if none failed. Valid until the next `lidarpose_new` on
+/// this thread.
+#[no_mangle]
+pub extern "C" fn lidarpose_last_error() -> *const c_char {
+    LAST_ERROR
+        .try_with(|e| e.borrow().as_ref().map(|c| c.as_ptr()))
+        .ok()
+        .flatten()
+        .unwrap_or(c"".as_ptr())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn status_codes_are_the_error_codes() {
+        for e in Error::ALL {
+            assert_eq!(Status::from(e) as u32, e.code());
+            // SAFETY: static NUL-terminated strings.
+            let s = unsafe { CStr::from_ptr(lidarpose_status_str(e.code())) };
+            assert_ne!(s.to_str().unwrap(), "unknown status", "{e:?}");
+        }
+        let unknown = unsafe { CStr::from_ptr(lidarpose_status_str(99)) };
+        assert_eq!(unknown.to_str().unwrap(), "unknown status");
+    }
+}

@@ -1,0 +1,307 @@
+//! Loading an ONNX model once and validating it against the contract (DESIGN.md, "Model
+//! contract") and the projection it is asked to serve. Every check happens here, at init;
+//! a model that passes cannot fail the frame path on shape or contract grounds.
+
+use std::format;
+use std::string::{String, ToString};
+use std::vec::Vec;
+
+use tract_onnx::prelude::*;
+use tract_onnx::tract_hir::infer::Factoid;
+use tract_onnx::tract_hir::internal::DimLike;
+
+use super::InitError;
+use crate::error::Error;
+use crate::projection::{Normalization, ProjectionConfig};
+
+/// The contract version this engine implements (`lidarpose.contract`).
+pub const CONTRACT_VERSION: &str = "1";
+
+/// How the predicted translation becomes metres (`lidarpose.translation_scale`).
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum TranslationScale {
+    /// Multiply by the pair's range scale `s` (`RangeScaled` models).
+    PairScale,
+    /// Already metres (`Metric` models).
+    Metres,
+}
+
+/// What the model is, read from its graph and metadata.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ModelInfo {
+    /// `lidarpose.preset` (for example `flight`, `cnn-only`).
+    pub preset: String,
+    /// LSTM layers and hidden size of the `h0`/`c0` state, or `None` for a CNN-only model.
+    pub recurrent: Option<(usize, usize)>,
+    /// The translation rule.
+    pub translation_scale: TranslationScale,
+    /// `lidarpose.seed` and `lidarpose.epoch`, for the record.
+    pub seed: String,
+    /// See `seed`.
+    pub epoch: String,
+}
+
+/// A validated, optimized plan and what it is.
+pub(crate) struct LoadedModel {
+    pub plan: Arc<TypedSimplePlan>,
+    pub info: ModelInfo,
+}
+
+fn unreadable(detail: impl Into<String>) -> InitError {
+    InitError::new(Error::ModelUnreadable, detail)
+}
+
+fn mismatch(detail: impl Into<String>) -> InitError {
+    InitError::new(Error::ModelMismatch, detail)
+}
+
+/// Parses, validates and optimizes `bytes` for `projection`.
+pub(crate) fn load(bytes: &[u8], projection: &ProjectionConfig) -> Result<LoadedModel, InitError> {
+    let onnx = tract_onnx::onnx();
+    let mut reader = bytes;
+    let model = onnx
+        .model_for_read(&mut reader)
+        .map_err(|e| unreadable(format!("not a readable ONNX model: {e}")))?;
+    // metadata_props, as tract names them: onnx.metadata_props.<key>.
+    let props: std::collections::BTreeMap<String, String> = model
+        .properties
+        .iter()
+        .filter_map(|(k, v)| {
+            let key = k.strip_prefix("onnx.metadata_props.lidarpose.")?;
+            let value = v.try_as_plain_ram().ok()?.to_scalar::<String>().ok()?;
+            Some((key.to_string(), value.clone()))
+        })
+        .collect();
+    let meta = |key: &str| -> Result<String, InitError> {
+        props
+            .get(key)
+            .cloned()
+            .ok_or_else(|| mismatch(format!("metadata_props has no lidarpose.{key}")))
+    };
+
+    let contract = meta("contract")?;
+    if contract != CONTRACT_VERSION {
+        return Err(mismatch(format!(
+            "contract version {contract}, this engine implements {CONTRACT_VERSION}"
+        )));
+    }
+    check_projection(&meta, projection)?;
+    let translation_scale = match (
+        meta("translation_scale")?.as_str(),
+        projection.normalization,
+    ) {
+        ("pair_scale", Normalization::RangeScaled { .. }) => TranslationScale::PairScale,
+        ("metres", Normalization::Metric) => TranslationScale::Metres,
+        (other, n) => {
+            return Err(mismatch(format!(
+                "translation_scale {other:?} does not fit normalization {n:?}"
+            )))
+        }
+    };
+
+    // Inputs and outputs by name and order: image[, h0, c0] -> pose[, h1, c1].
+    let input_names = names(&model, model.input_outlets(), true)?;
+    let output_names = names(&model, model.output_outlets(), false)?;
+    let recurrent = match (input_names.len(), output_names.len()) {
+        (1, 1) => false,
+        (3, 3) => true,
+        (i, o) => {
+            return Err(mismatch(format!(
+                "{i} inputs and {o} outputs; the contract has 1 and 1 (CNN-only) or 3 and 3"
+            )))
+        }
+    };
+    let want_in: &[&str] = if recurrent {
+        &["image", "h0", "c0"]
+    } else {
+        &["image"]
+    };
+    let want_out: &[&str] = if recurrent {
+        &["pose", "h1", "c1"]
+    } else {
+        &["pose"]
+    };
+    if input_names != want_in || output_names != want_out {
+        return Err(mismatch(format!(
+            "inputs {input_names:?} and outputs {output_names:?}; the contract has {want_in:?} and {want_out:?}"
+        )));
+    }
+
+    let image_shape = [1, 1, 6 * projection.plane_h, projection.plane_w];
+    check_static_shape(&model, 0, "image", Some(&image_shape))?;
+    let state = if recurrent {
+        let shape = check_static_shape(&model, 1, "h0", None)?;
+        let c_shape = check_static_shape(&model, 2, "c0", None)?;
+        match shape.as_slice() {
+            [layers, 1, hidden] if *layers > 0 && *hidden > 0 && c_shape == shape => {
+                Some((*layers, *hidden))
+            }
+            _ => {
+                return Err(mismatch(format!(
+                    "h0 {shape:?} and c0 {c_shape:?}: the contract has equal [layers, 1, hidden]"
+                )))
+            }
+        }
+    } else {
+        None
+    };
+
+    let mut typed = model
+        .into_typed()
+        .map_err(|e| mismatch(format!("the graph does not type-check: {e}")))?;
+    let pose_shape = output_shape(&typed, 0)?;
+    if pose_shape != [1, 12] {
+        return Err(mismatch(format!(
+            "pose has shape {pose_shape:?}, the contract has [1, 12]"
+        )));
+    }
+    if let Some((layers, hidden)) = state {
+        for ix in [1, 2] {
+            let s = output_shape(&typed, ix)?;
+            if s != [layers, 1, hidden] {
+                return Err(mismatch(format!(
+                    "state output {ix} has shape {s:?}, the inputs are [{layers}, 1, {hidden}]"
+                )));
+            }
+        }
+    }
+    typed = typed
+        .into_decluttered()
+        .and_then(|m| m.into_optimized())
+        .map_err(|e| mismatch(format!("the graph does not optimize: {e}")))?;
+    let plan =
+        TypedSimplePlan::new(typed).map_err(|e| mismatch(format!("no execution plan: {e}")))?;
+    Ok(LoadedModel {
+        plan,
+        info: ModelInfo {
+            preset: meta("preset")?,
+            recurrent: state,
+            translation_scale,
+            seed: meta("seed").unwrap_or_default(),
+            epoch: meta("epoch").unwrap_or_default(),
+        },
+    })
+}
+
+fn names(
+    model: &InferenceModel,
+    outlets: TractResult<&[OutletId]>,
+    inputs: bool,
+) -> Result<Vec<String>, InitError> {
+    let outlets = outlets.map_err(|e| unreadable(format!("graph has no interface: {e}")))?;
+    outlets
+        .iter()
+        .map(|o| {
+            let name = if inputs {
+                Some(model.node(o.node).name.as_str())
+            } else {
+                model.outlet_label(*o)
+            };
+            name.map(ToString::to_string)
+                .ok_or_else(|| mismatch("an output has no name"))
+        })
+        .collect()
+}
+
+/// The input's shape, which must be static (and equal to `want` when given).
+fn check_static_shape(
+    model: &InferenceModel,
+    ix: usize,
+    name: &str,
+    want: Option<&[usize]>,
+) -> Result<Vec<usize>, InitError> {
+    let fact = model
+        .input_fact(ix)
+        .map_err(|e| mismatch(format!("{name}: {e}")))?;
+    if fact.datum_type.concretize() != Some(f32::datum_type()) {
+        return Err(mismatch(format!("{name} is not f32")));
+    }
+    let shape: Option<Vec<usize>> = fact
+        .shape
+        .concretize()
+        .and_then(|dims| dims.iter().map(|d| d.to_usize().ok()).collect());
+    let shape = shape.ok_or_else(|| mismatch(format!("{name} has no static shape")))?;
+    if let Some(w) = want {
+        if shape != w {
+            return Err(mismatch(format!(
+                "{name} has shape {shape:?}; the projection needs {w:?}"
+            )));
+        }
+    }
+    Ok(shape)
+}
+
+fn output_shape(model: &TypedModel, ix: usize) -> Result<Vec<usize>, InitError> {
+    let fact = model
+        .output_fact(ix)
+        .map_err(|e| mismatch(format!("output {ix}: {e}")))?;
+    fact.shape
+        .as_concrete()
+        .map(|s| s.to_vec())
+        .ok_or_else(|| mismatch(format!("output {ix} has no static shape")))
+}
+
+/// Every projection field the images depend on must equal the model's metadata.
+fn check_projection(
+    meta: &dyn Fn(&str) -> Result<String, InitError>,
+    p: &ProjectionConfig,
+) -> Result<(), InitError> {
+    let int = |key: &str, want: usize| -> Result<(), InitError> {
+        let v = meta(key)?;
+        match v.trim().parse::<usize>() {
+            Ok(got) if got == want => Ok(()),
+            _ => Err(mismatch(format!(
+                "lidarpose.{key} is {v}, the projection has {want}"
+            ))),
+        }
+    };
+    let real = |key: &str, want: f32| -> Result<(), InitError> {
+        let v = meta(key)?;
+        match v.trim().parse::<f64>() {
+            // Metadata is written from f32 values; compare at f32 precision.
+            Ok(got) if (got as f32) == want => Ok(()),
+            _ => Err(mismatch(format!(
+                "lidarpose.{key} is {v}, the projection has {want}"
+            ))),
+        }
+    };
+    int("plane_h", p.plane_h)?;
+    int("plane_w", p.plane_w)?;
+    int("depth_cells", p.depth_cells)?;
+    real("q_f", p.q_f)?;
+    let centre = meta("centre")?;
+    let parsed: Option<Vec<f32>> = centre
+        .trim()
+        .trim_start_matches('[')
+        .trim_end_matches(']')
+        .split(',')
+        .map(|c| c.trim().parse::<f64>().ok().map(|v| v as f32))
+        .collect();
+    if parsed.as_deref() != Some(&p.centre[..]) {
+        return Err(mismatch(format!(
+            "lidarpose.centre is {centre}, the projection has {:?}",
+            p.centre
+        )));
+    }
+    let (norm, hysteresis) = match p.normalization {
+        Normalization::Metric => ("metric", None),
+        Normalization::RangeScaled { hysteresis } => ("range_scaled", Some(hysteresis)),
+    };
+    let got = meta("normalization")?;
+    if got != norm {
+        return Err(mismatch(format!(
+            "lidarpose.normalization is {got}, the projection is {norm}"
+        )));
+    }
+    if let Some(h) = hysteresis {
+        real("hysteresis", h)?;
+    }
+    let qd = meta("quantize_depth")?;
+    if qd != if p.quantize_depth { "true" } else { "false" } {
+        return Err(mismatch(format!(
+            "lidarpose.quantize_depth is {qd}, the projection has {}",
+            p.quantize_depth
+        )));
+    }
+    Ok(())
+}
