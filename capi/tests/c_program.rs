@@ -1,0 +1,191 @@
+//! Issue #5, must-shows 2 and 3: a real C program (tests/c/main.c), built with
+//! `gcc -std=c11 -Wall -Wextra -Werror` against include/lidarpose.h and liblidarpose.a, runs
+//! a short simulated sequence from files and matches the Rust engine's poses, and refuses bad
+//! input with the documented statuses. It runs again under valgrind's memcheck
+//! (`--error-exitcode=1`, leaks checked), which must report no error. The header also
+//! compiles as C++17.
+//!
+//! Without valgrind the memcheck run is skipped with a message, unless
+//! `LIDARPOSE_REQUIRE_VALGRIND=1` (set by .ci/run), which makes its absence a failure.
+
+// Linked for its global allocator: the Rust engine here runs with the frame arena, as the C
+// library does, so both report the same health flags.
+extern crate lidarpose;
+
+use lidarpose_core::{Engine, EngineConfig};
+use lidarpose_std::io::kitti::write_velodyne_bin;
+use lidarpose_std::sim::{Descent, Scenario};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const FRAMES: usize = 8;
+const VALGRIND_FRAMES: usize = 4;
+// Natively the C library and the Rust engine are the same code on the same CPU: bit-equal
+// poses. Under valgrind tract's SIMD kernels differ (see tests/c/main.c): 1e-4.
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// target/release, where cargo put liblidarpose.a (this test binary is in its deps/).
+fn artifact_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("test binary path");
+    exe.parent()
+        .and_then(Path::parent)
+        .expect("target/<profile>")
+        .to_path_buf()
+}
+
+/// The fixture: FRAMES scans of the first lunar test-split descent in the KITTI layout, and
+/// the Rust engine's estimate of each.
+fn write_fixture(dir: &Path) {
+    std::fs::create_dir_all(dir.join("velodyne")).expect("fixture dir");
+    let descent = Descent::new(Scenario::LunarDescent, 2, 200).expect("terrain");
+    let cfg = EngineConfig {
+        projection: lidarpose_core::ProjectionConfig {
+            max_points: 20_000,
+            ..lidarpose_core::ProjectionConfig::flash_lunar()
+        },
+        ..EngineConfig::flash_lunar()
+    };
+    let mut engine =
+        Engine::from_path(root().join("models/flight.onnx"), cfg).expect("the flight model loads");
+    let (mut times, mut expected) = (String::new(), String::new());
+    for (k, frame) in descent.iter().skip(20).take(FRAMES).enumerate() {
+        let xyzi: Vec<[f32; 4]> = frame
+            .scan
+            .points
+            .iter()
+            .map(|p| [p.xyz[0], p.xyz[1], p.xyz[2], p.intensity])
+            .collect();
+        write_velodyne_bin(&dir.join(format!("velodyne/{k:06}.bin")), &xyzi).expect("scan");
+        let t_s = frame.stamp;
+        writeln!(times, "{t_s:.9e}").expect("fmt");
+        let t_ns = (t_s * 1e9).round() as u64;
+        let est = engine
+            .step(&frame.xyz(), t_ns)
+            .expect("the Rust engine steps");
+        let (p, q) = (est.pose.translation.vector, est.pose.rotation);
+        writeln!(
+            expected,
+            "{t_ns} {:.17e} {:.17e} {:.17e} {:.17e} {:.17e} {:.17e} {:.17e} {}",
+            p.x, p.y, p.z, q.w, q.i, q.j, q.k, est.health.flags
+        )
+        .expect("fmt");
+    }
+    std::fs::write(dir.join("times.txt"), times).expect("times");
+    std::fs::write(dir.join("expected.txt"), expected).expect("expected");
+    std::fs::write(
+        dir.join("corrupt.onnx"),
+        b"\x08\x07garbage, not a protobuf model",
+    )
+    .expect("corrupt");
+}
+
+fn build_c_program(out: &Path) {
+    let lib = artifact_dir().join("liblidarpose.a");
+    assert!(
+        lib.exists(),
+        "{} missing: cargo builds it with this crate",
+        lib.display()
+    );
+    let status = Command::new("gcc")
+        .args(["-std=c11", "-Wall", "-Wextra", "-Werror", "-O1", "-g"])
+        .arg("-I")
+        .arg(root().join("include"))
+        .arg(root().join("tests/c/main.c"))
+        .arg(&lib)
+        .args(["-lpthread", "-ldl", "-lm", "-lrt", "-lgcc_s", "-lc"])
+        .arg("-o")
+        .arg(out)
+        .status()
+        .expect("gcc runs");
+    assert!(status.success(), "the C program failed to build");
+}
+
+fn run(cmd: &mut Command) -> (bool, String) {
+    let out = cmd.output().expect("runs");
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    (out.status.success(), text)
+}
+
+#[test]
+fn c_program_matches_the_rust_engine_and_refuses_bad_input() {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("c_program");
+    let _ = std::fs::remove_dir_all(&dir);
+    write_fixture(&dir);
+    let exe = dir.join("lidarpose_c_check");
+    build_c_program(&exe);
+    let model = root().join("models/flight.onnx");
+    let drone = root().join("models/flight_drone.onnx");
+    let args = |frames: usize, tolerance: &str| {
+        vec![
+            model.display().to_string(),
+            drone.display().to_string(),
+            dir.display().to_string(),
+            frames.to_string(),
+            tolerance.to_string(),
+        ]
+    };
+
+    let (ok, text) = run(Command::new(&exe).args(args(FRAMES, "0")));
+    println!("{text}");
+    assert!(
+        ok && text.contains("all checks passed"),
+        "the C program failed:\n{text}"
+    );
+
+    let have_valgrind = Command::new("valgrind").arg("--version").output().is_ok();
+    if !have_valgrind {
+        assert!(
+            std::env::var_os("LIDARPOSE_REQUIRE_VALGRIND").is_none(),
+            "valgrind is required (LIDARPOSE_REQUIRE_VALGRIND) but not installed"
+        );
+        println!("valgrind not installed: the memcheck run is skipped");
+        return;
+    }
+    let (ok, text) = run(Command::new("valgrind")
+        .args([
+            "--tool=memcheck",
+            "--error-exitcode=1",
+            "--leak-check=full",
+            "--errors-for-leak-kinds=definite,possible",
+            "--show-leak-kinds=definite,possible",
+        ])
+        .arg(&exe)
+        .args(args(VALGRIND_FRAMES, "1e-4")));
+    let summary: Vec<&str> = text
+        .lines()
+        .filter(|l| l.contains("ERROR SUMMARY") || l.contains("lost:") || l.contains("reachable:"))
+        .collect();
+    println!("valgrind memcheck:\n{}", summary.join("\n"));
+    assert!(
+        ok && text.contains("all checks passed"),
+        "memcheck failed:\n{text}"
+    );
+    assert!(
+        text.contains("ERROR SUMMARY: 0 errors"),
+        "memcheck errors:\n{text}"
+    );
+}
+
+#[test]
+fn header_compiles_as_cpp17() {
+    let src = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("header_check.cpp");
+    std::fs::write(
+        &src,
+        "#include \"lidarpose.h\"\nint main() { lidarpose_estimate e{}; return (int)e.health.flags; }\n",
+    )
+    .expect("source");
+    let (ok, text) = run(Command::new("g++")
+        .args(["-std=c++17", "-Wall", "-Wextra", "-Werror", "-fsyntax-only"])
+        .arg("-I")
+        .arg(root().join("include"))
+        .arg(&src));
+    assert!(ok, "the header does not compile as C++17:\n{text}");
+}

@@ -1,0 +1,258 @@
+/*
+ * A C program against include/lidarpose.h and liblidarpose.a (issue #5, must-show 2 and 3).
+ *
+ *   lidarpose_c_check MODEL MISMATCHED_MODEL FIXTURE_DIR FRAMES TOLERANCE
+ *
+ * FIXTURE_DIR holds a short simulated sequence in the KITTI layout (velodyne/NNNNNN.bin:
+ * float32 x, y, z, intensity; times.txt: seconds) and expected.txt, the Rust engine's
+ * estimate for each frame ("t_ns px py pz qw qx qy qz flags"), written by
+ * capi/tests/c_program.rs. The program runs the sequence through the C ABI and checks every
+ * pose against the Rust engine's, and checks that bad input gets its documented status,
+ * leaves the output untouched and the handle usable. Exit status 0 only if all passed.
+ *
+ * TOLERANCE bounds |C - Rust| over positions (m) and quaternions: 0 natively (the same code
+ * on the same CPU gives the same bits); under valgrind tract picks other SIMD kernels for the
+ * CPU valgrind emulates, and their summation order moves the last bits.
+ */
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "lidarpose.h"
+
+#define CAPACITY 20000u
+#define MAX_FRAMES 64
+
+static int failures = 0;
+
+#define CHECK(cond, ...)                                                   \
+    do {                                                                   \
+        if (!(cond)) {                                                     \
+            failures++;                                                    \
+            fprintf(stderr, "FAIL %s:%d: ", __FILE__, __LINE__);           \
+            fprintf(stderr, __VA_ARGS__);                                  \
+            fprintf(stderr, "\n");                                         \
+        }                                                                  \
+    } while (0)
+
+#define CHECK_STATUS(call, want)                                           \
+    do {                                                                   \
+        lidarpose_status got_ = (call);                                    \
+        CHECK(got_ == (want), "%s: got %u (%s), want %u (%s)", #call,      \
+              (unsigned)got_, lidarpose_status_str(got_), (unsigned)(want),   \
+              lidarpose_status_str(want));                                 \
+    } while (0)
+
+typedef struct {
+    uint64_t t_ns;
+    double position[3];
+    double orientation[4];
+    uint32_t flags;
+} expected_frame;
+
+/* Reads velodyne/NNNNNN.bin into xyz (x, y, z of each float32 x, y, z, i record). */
+static float *read_scan(const char *dir, int k, size_t *n) {
+    char path[4096];
+    snprintf(path, sizeof path, "%s/velodyne/%06d.bin", dir, k);
+    FILE *f = fopen(path, "rb");
+    if (!f) {
+        return NULL;
+    }
+    fseek(f, 0, SEEK_END);
+    long bytes = ftell(f);
+    fseek(f, 0, SEEK_SET);
+    size_t records = (size_t)bytes / (4 * sizeof(float));
+    float *xyzi = malloc(records * 4 * sizeof(float));
+    float *xyz = malloc((records ? records : 1) * 3 * sizeof(float));
+    if (!xyzi || !xyz || fread(xyzi, 4 * sizeof(float), records, f) != records) {
+        free(xyzi);
+        free(xyz);
+        fclose(f);
+        return NULL;
+    }
+    fclose(f);
+    for (size_t i = 0; i < records; i++) {
+        memcpy(&xyz[3 * i], &xyzi[4 * i], 3 * sizeof(float));
+    }
+    free(xyzi);
+    *n = records;
+    return xyz;
+}
+
+static int read_expected(const char *dir, expected_frame *out, int max) {
+    char path[4096];
+    snprintf(path, sizeof path, "%s/expected.txt", dir);
+    FILE *f = fopen(path, "r");
+    if (!f) {
+        return -1;
+    }
+    int n = 0;
+    while (n < max) {
+        expected_frame *e = &out[n];
+        unsigned long long t;
+        int got = fscanf(f, "%llu %lf %lf %lf %lf %lf %lf %lf %u", &t, &e->position[0],
+                         &e->position[1], &e->position[2], &e->orientation[0],
+                         &e->orientation[1], &e->orientation[2], &e->orientation[3],
+                         &e->flags);
+        if (got != 9) {
+            break;
+        }
+        e->t_ns = (uint64_t)t;
+        n++;
+    }
+    fclose(f);
+    return n;
+}
+
+static int same_estimate(const lidarpose_estimate *a, const lidarpose_estimate *b) {
+    return memcmp(a, b, sizeof *a) == 0;
+}
+
+/* Bad input on a live handle: each call gets its status and leaves `out` untouched. */
+static void check_bad_input(lidarpose *lp, const float *good, size_t n, uint64_t last_t) {
+    lidarpose_estimate out, sentinel;
+    memset(&sentinel, 0xA5, sizeof sentinel);
+    out = sentinel;
+    CHECK_STATUS(lidarpose_push_scan(NULL, good, n, last_t + 1, &out), LIDARPOSE_STATUS_NULL_POINTER);
+    CHECK_STATUS(lidarpose_push_scan(lp, NULL, n, last_t + 1, &out), LIDARPOSE_STATUS_NULL_POINTER);
+    CHECK_STATUS(lidarpose_push_scan(lp, good, n, last_t + 1, NULL), LIDARPOSE_STATUS_NULL_POINTER);
+    CHECK_STATUS(lidarpose_push_scan(lp, good, 0, last_t + 1, &out), LIDARPOSE_STATUS_EMPTY_SCAN);
+    CHECK(same_estimate(&out, &sentinel), "output written on failure");
+
+    float *big = calloc((size_t)(CAPACITY + 1) * 3, sizeof(float));
+    if (big) {
+        CHECK_STATUS(lidarpose_push_scan(lp, big, CAPACITY + 1, last_t + 1, &out),
+                     LIDARPOSE_STATUS_SCAN_TOO_LARGE);
+        free(big);
+    }
+    float *nans = malloc(n * 3 * sizeof(float));
+    if (nans) {
+        for (size_t i = 0; i < 3 * n; i++) {
+            nans[i] = NAN;
+        }
+        CHECK_STATUS(lidarpose_push_scan(lp, nans, n, last_t + 1, &out),
+                     LIDARPOSE_STATUS_NO_VALID_POINTS);
+        free(nans);
+    }
+    CHECK_STATUS(lidarpose_push_scan(lp, good, n, last_t, &out), LIDARPOSE_STATUS_TIME_BACKWARDS);
+    CHECK_STATUS(lidarpose_push_scan(lp, good, n, last_t - 1, &out), LIDARPOSE_STATUS_TIME_BACKWARDS);
+    CHECK(same_estimate(&out, &sentinel), "output written on failure");
+    CHECK_STATUS(lidarpose_reset(NULL), LIDARPOSE_STATUS_NULL_POINTER);
+}
+
+static void check_new_failures(const char *mismatched, const char *dir) {
+    lidarpose_config cfg;
+    lidarpose *lp = (lidarpose *)0x1; /* must stay untouched on failure */
+    CHECK_STATUS(lidarpose_config_default(LIDARPOSE_SENSOR_FLASH_LUNAR, NULL), LIDARPOSE_STATUS_NULL_POINTER);
+    CHECK_STATUS(lidarpose_config_default(7, &cfg), LIDARPOSE_STATUS_INVALID_CONFIG);
+    CHECK_STATUS(lidarpose_config_default(LIDARPOSE_SENSOR_FLASH_LUNAR, &cfg), LIDARPOSE_STATUS_OK);
+    CHECK_STATUS(lidarpose_new(NULL, &cfg, &lp), LIDARPOSE_STATUS_NULL_POINTER);
+    CHECK_STATUS(lidarpose_new(mismatched, NULL, &lp), LIDARPOSE_STATUS_NULL_POINTER);
+    CHECK_STATUS(lidarpose_new(mismatched, &cfg, NULL), LIDARPOSE_STATUS_NULL_POINTER);
+
+    char missing[4096];
+    snprintf(missing, sizeof missing, "%s/no-such-model.onnx", dir);
+    CHECK_STATUS(lidarpose_new(missing, &cfg, &lp), LIDARPOSE_STATUS_MODEL_UNREADABLE);
+    CHECK(strlen(lidarpose_last_error()) > 0, "no detail for a missing model");
+
+    char corrupt[4096];
+    snprintf(corrupt, sizeof corrupt, "%s/corrupt.onnx", dir);
+    CHECK_STATUS(lidarpose_new(corrupt, &cfg, &lp), LIDARPOSE_STATUS_MODEL_UNREADABLE);
+
+    /* The drone model against the flash projection: refused at init, with the field named. */
+    CHECK_STATUS(lidarpose_new(mismatched, &cfg, &lp), LIDARPOSE_STATUS_MODEL_MISMATCH);
+    CHECK(strstr(lidarpose_last_error(), "lidarpose.") != NULL, "mismatch detail: %s",
+          lidarpose_last_error());
+
+    lidarpose_config bad = cfg;
+    bad.has_extrinsic = 1;
+    bad.extrinsic[0] = 2.0f; /* not a rotation */
+    CHECK_STATUS(lidarpose_new(mismatched, &bad, &lp), LIDARPOSE_STATUS_INVALID_CONFIG);
+    CHECK(lp == (lidarpose *)0x1, "handle written on failure");
+    lidarpose_free(NULL); /* accepted */
+}
+
+int main(int argc, char **argv) {
+    if (argc != 6) {
+        fprintf(stderr, "usage: %s MODEL MISMATCHED_MODEL FIXTURE_DIR FRAMES TOLERANCE\n", argv[0]);
+        return 2;
+    }
+    const char *model = argv[1], *mismatched = argv[2], *dir = argv[3];
+    int frames = atoi(argv[4]);
+    double tolerance = atof(argv[5]);
+    printf("%s\n", lidarpose_version());
+    for (uint32_t s = 0; s < 20; s++) {
+        CHECK(lidarpose_status_str(s) != NULL, "status_str(%u) is null", (unsigned)s);
+    }
+    check_new_failures(mismatched, dir);
+
+    expected_frame expected[MAX_FRAMES];
+    int n_expected = read_expected(dir, expected, MAX_FRAMES);
+    CHECK(n_expected >= frames, "expected.txt has %d frames, %d asked", n_expected, frames);
+    if (n_expected < frames) {
+        return 1;
+    }
+
+    lidarpose_config cfg;
+    lidarpose_config_default(LIDARPOSE_SENSOR_FLASH_LUNAR, &cfg);
+    cfg.max_points = CAPACITY;
+    lidarpose *lp = NULL;
+    lidarpose_status s = lidarpose_new(model, &cfg, &lp);
+    CHECK(s == LIDARPOSE_STATUS_OK, "lidarpose_new: %s (%s)", lidarpose_status_str(s),
+          lidarpose_last_error());
+    if (s != LIDARPOSE_STATUS_OK) {
+        return 1;
+    }
+
+    double worst = 0.0;
+    for (int k = 0; k < frames; k++) {
+        size_t n = 0;
+        float *xyz = read_scan(dir, k, &n);
+        CHECK(xyz != NULL, "cannot read scan %d", k);
+        if (!xyz) {
+            break;
+        }
+        const expected_frame *e = &expected[k];
+        if (k == frames / 2) {
+            check_bad_input(lp, xyz, n, expected[k - 1].t_ns);
+        }
+        lidarpose_estimate est;
+        CHECK_STATUS(lidarpose_push_scan(lp, xyz, n, e->t_ns, &est), LIDARPOSE_STATUS_OK);
+        free(xyz);
+        for (int i = 0; i < 3; i++) {
+            worst = fmax(worst, fabs(est.position[i] - e->position[i]));
+        }
+        for (int i = 0; i < 4; i++) {
+            worst = fmax(worst, fabs(est.orientation[i] - e->orientation[i]));
+        }
+        CHECK(est.health.flags == e->flags, "frame %d: flags %u, Rust %u", k, (unsigned)est.health.flags,
+              (unsigned)e->flags);
+        CHECK((k == 0) == ((est.health.flags & LIDARPOSE_HEALTH_RESET) != 0), "frame %d: reset flag", k);
+        CHECK(est.health.points_used > 0 && est.health.points_in == n, "frame %d: point counts", k);
+    }
+    CHECK(worst <= tolerance, "C and Rust poses differ by %g (tolerance %g)", worst, tolerance);
+    printf("frames %d, worst |C - Rust| over position and quaternion: %.3g\n", frames, worst);
+
+    /* reset: the next scan starts a new sequence at W = L(0). */
+    CHECK_STATUS(lidarpose_reset(lp), LIDARPOSE_STATUS_OK);
+    size_t n = 0;
+    float *xyz = read_scan(dir, 0, &n);
+    if (xyz) {
+        lidarpose_estimate est;
+        CHECK_STATUS(lidarpose_push_scan(lp, xyz, n, 1, &est), LIDARPOSE_STATUS_OK);
+        CHECK((est.health.flags & LIDARPOSE_HEALTH_RESET) != 0, "no reset flag after reset");
+        CHECK(est.position[0] == 0.0 && est.position[1] == 0.0 && est.position[2] == 0.0,
+              "W is not L(0) after reset");
+        free(xyz);
+    }
+    lidarpose_free(lp);
+
+    if (failures) {
+        fprintf(stderr, "%d checks failed\n", failures);
+        return 1;
+    }
+    printf("all checks passed\n");
+    return 0;
+}
