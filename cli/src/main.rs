@@ -100,6 +100,10 @@ struct DatasetArgs {
     /// Trajectories in all, half per scenario.
     #[arg(long, default_value_t = 120)]
     trajectories: usize,
+    /// Only this scenario's sequences (`lunar-descent` or `drone-mockup`), the same ones the
+    /// full dataset holds.
+    #[arg(long, value_enum)]
+    scenario: Option<ScenarioArg>,
     /// Trajectories per terrain.
     #[arg(long, default_value_t = 3)]
     per_terrain: usize,
@@ -264,6 +268,7 @@ fn make_dataset(args: DatasetArgs) -> Result<(), String> {
         trajectories: args.trajectories,
         per_terrain: args.per_terrain,
         seed: args.seed,
+        only: args.scenario.map(Scenario::from),
         ..DatasetConfig::default()
     };
     let outputs = SequenceOutputs {

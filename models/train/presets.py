@@ -8,6 +8,7 @@ r13 r23 r33 t1 t2 t3]`, carrying LSTM state (h, c) [layers, B, hidden] where it 
 from dataclasses import dataclass
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 
@@ -33,6 +34,8 @@ class Preset:
     # pixels, statistics of the newer frame against the shifted older one (PairCorrelation),
     # batch-normalized and fed to FC1. Zero: none.
     correlation: int = 0
+    # The correlation layer's cell size in pixels (1: full resolution).
+    correlation_pool: int = 1
 
 
 FLIGHT_CONVS = ((16, 3, 1, 1), (32, 3, 2, 1), (48, 3, 2, 1), (64, 3, 2, 1), (64, 3, 2, 1))
@@ -44,10 +47,17 @@ PRESETS = {
     "paper-cnn-only": Preset("paper-cnn-only", ((64, 5, 2, 3), (128, 5, 2, 2), (256, 5, 2, 2)), 1024, 0, 0, 12, False),
     # Flight: the two frames as channels, so every convolution sees the same spot of both;
     # a deeper, narrower stack (batch-normalized); an FC bridge; two stacked LSTMs; the head.
-    "flight": Preset("flight", FLIGHT_CONVS, 256, 2, 192, 12, True, True, True, 4),
+    # The correlation layer works on 2 × 2-pixel cells within ±2 cells (±4 pixels): at full
+    # resolution its 81 shifts cost as much in tract as the whole conv stack (about 3 ms of a
+    # 5.6 ms frame), above the 4 ms budget; see models/MODEL_CARD.md.
+    "flight": Preset("flight", FLIGHT_CONVS, 256, 2, 192, 12, True, True, True, 2, 2),
     # The shipped CNN-only comparison (Table 5's ablation on the flight network): the same
     # CNN and FC bridge, the LSTMs replaced by one FC layer of the same width, no state.
-    "cnn-only": Preset("cnn-only", FLIGHT_CONVS, 256, 0, 192, 12, True, True, True, 4),
+    "cnn-only": Preset("cnn-only", FLIGHT_CONVS, 256, 0, 192, 12, True, True, True, 2, 2),
+    # The first flight design (the shipped drone models): the correlation layer at full
+    # resolution within ±4 pixels.
+    "flight-r4": Preset("flight-r4", FLIGHT_CONVS, 256, 2, 192, 12, True, True, True, 4),
+    "cnn-only-r4": Preset("cnn-only-r4", FLIGHT_CONVS, 256, 0, 192, 12, True, True, True, 4),
 }
 
 
@@ -56,29 +66,51 @@ class PairCorrelation(nn.Module):
     (dy, dx) in [-r, r]², over the pixels where both frames have a return, the mean and the
     variance of I_k(p) − I_{k-1}(p − (dy, dx)). The variance is smallest at the shift that
     best aligns the frames (the lateral motion, in pixels), the mean at that shift is the
-    depth change along the plane's depth axis. Static slices only, so it exports to plain
-    ONNX Slice/Mul/ReduceSum nodes."""
+    depth change along the plane's depth axis.
 
-    def __init__(self, plane_h: int, plane_w: int, radius: int):
+    With `pool` > 1 the planes are first reduced to pool × pool cells (the masked mean of
+    each cell's returns; a cell has a return if any pixel has one), so r cells cover
+    r · pool pixels.
+
+    Per shift only three sums are needed, and they expand into products of the two frames
+    (m = mn · ma' is binary, so m² = m):
+        count = Σ mn ma',   Σd = Σ mn n ma' − Σ mn ma' a',
+        Σd² = Σ mn n² ma' − 2 Σ mn n ma' a' + Σ mn ma' a'²,
+    where ' marks the older frame shifted by (dy, dx). The six products are one multiply of
+    two six-channel stacks and one reduction per shift, so the exported graph has four nodes
+    per shift (two static slices, Mul, ReduceSum) instead of about sixteen."""
+
+    def __init__(self, plane_h: int, plane_w: int, radius: int, pool: int = 1):
         super().__init__()
-        self.h, self.w, self.r = plane_h, plane_w, radius
+        if plane_h % pool or plane_w % pool:
+            raise ValueError(f"planes {plane_h}x{plane_w} do not divide into {pool}x{pool} cells")
+        self.h, self.w, self.r, self.pool = plane_h // pool, plane_w // pool, radius, pool
         self.features = 3 * 2 * (2 * radius + 1) ** 2
 
     def forward(self, older, newer):
-        b, h, w = older.shape[0], self.h, self.w
-        a, n = older.reshape(b, 3, h, w), newer.reshape(b, 3, h, w)
+        b, h, w, p = older.shape[0], self.h, self.w, self.pool
+        a, n = older.reshape(b, 3, h * p, w * p), newer.reshape(b, 3, h * p, w * p)
         ma, mn = (a > 0).float(), (n > 0).float()
-        feats = []
+        if p > 1:
+            ca, cn = F.avg_pool2d(ma, p), F.avg_pool2d(mn, p)
+            a = F.avg_pool2d(a, p) / ca.clamp(min=1.0 / (p * p))
+            n = F.avg_pool2d(n, p) / cn.clamp(min=1.0 / (p * p))
+            ma, mn = (ca > 0).float(), (cn > 0).float()
+        # Six channels per plane: [count, Σ n, Σ a', Σ n², Σ n a', Σ a'²] terms.
+        left = torch.cat([mn, mn * n, mn, mn * n * n, mn * n, mn], dim=1)
+        right = torch.cat([ma, ma, ma * a, ma, ma * a, ma * a * a], dim=1)
+        sums = []
         for dy in range(-self.r, self.r + 1):
             for dx in range(-self.r, self.r + 1):
                 yn, ya = slice(max(dy, 0), h + min(dy, 0)), slice(max(-dy, 0), h + min(-dy, 0))
                 xn, xa = slice(max(dx, 0), w + min(dx, 0)), slice(max(-dx, 0), w + min(-dx, 0))
-                m = mn[:, :, yn, xn] * ma[:, :, ya, xa]
-                d = (n[:, :, yn, xn] - a[:, :, ya, xa]) * m
-                count = m.sum(dim=(2, 3)).clamp(min=1.0)
-                mean = d.sum(dim=(2, 3)) / count
-                feats += [mean, (d * d).sum(dim=(2, 3)) / count - mean * mean]
-        return torch.cat(feats, dim=1)
+                sums.append((left[:, :, yn, xn] * right[:, :, ya, xa]).sum(dim=(2, 3)))
+        s = torch.stack(sums, dim=1).reshape(b, len(sums), 6, 3)  # [B, shifts, term, plane]
+        count = s[:, :, 0].clamp(min=1.0)
+        mean = (s[:, :, 1] - s[:, :, 2]) / count
+        var = (s[:, :, 3] - 2.0 * s[:, :, 4] + s[:, :, 5]) / count - mean * mean
+        # Feature order of the shipped models: per shift, (mean, var), each over the planes.
+        return torch.stack([mean, var], dim=2).reshape(b, -1)
 
 
 class PoseNet(nn.Module):
@@ -106,7 +138,7 @@ class PoseNet(nn.Module):
         if preset.correlation and not preset.two_channel:
             raise ValueError("the correlation layer needs the pair as channels")
         if preset.correlation:
-            self.corr = PairCorrelation(plane_h, plane_w, preset.correlation)
+            self.corr = PairCorrelation(plane_h, plane_w, preset.correlation, preset.correlation_pool)
             self.corr_norm = nn.BatchNorm1d(self.corr.features)
             skips += self.corr.features
         else:

@@ -14,10 +14,13 @@ train() { # name preset scenario minutes [extra...]
     --minutes $minutes --out runs/$name "$@" > runs/$name/train.log 2>&1
   $py export.py --checkpoint runs/$name/best.pt --out runs/$name/model.onnx
 }
-train flight-lunar flight lunar-descent ${LUNAR_MIN:-40}
-train flight-drone flight drone-mockup ${DRONE_MIN:-35}
-train cnn-only-lunar cnn-only lunar-descent ${CNN_MIN:-15}
-train cnn-only-drone cnn-only drone-mockup ${CNN_MIN:-15}
+# SCENARIOS="lunar-descent" trains only that scenario's models.
+scenarios=${SCENARIOS:-"lunar-descent drone-mockup"}
+has() { [[ " $scenarios " == *" $1 "* ]]; }
+! has lunar-descent || train flight-lunar flight lunar-descent ${LUNAR_MIN:-40}
+! has drone-mockup || train flight-drone flight drone-mockup ${DRONE_MIN:-35}
+! has lunar-descent || train cnn-only-lunar cnn-only lunar-descent ${CNN_MIN:-15}
+! has drone-mockup || train cnn-only-drone cnn-only drone-mockup ${CNN_MIN:-15}
 # The paper preset (Table 3 exactly, 768x32 input) needs the 128x32 dataset: a short run.
 [[ ${SKIP_PAPER:-0} == 1 ]] || data=$paper_data train paper-lunar paper lunar-descent 6 --max-steps 40 --val-sequences 2 --batch 2 --seq-len 8
 echo "== all done ($(date -u +%H:%M:%S))"

@@ -67,6 +67,9 @@ pub struct DatasetConfig {
     pub seed: u64,
     /// Fractions of each scenario's terrains for validation and test.
     pub val_test: [f64; 2],
+    /// Generate only this scenario's sequences (the same ones, with the same splits, as in
+    /// the full dataset of this configuration).
+    pub only: Option<Scenario>,
 }
 
 impl Default for DatasetConfig {
@@ -76,6 +79,7 @@ impl Default for DatasetConfig {
             per_terrain: 3,
             seed: 0,
             val_test: [0.15, 0.15],
+            only: None,
         }
     }
 }
@@ -168,7 +172,9 @@ impl DatasetConfig {
                         name: format!("{}-t{terrain_seed}-r{r}", scenario.name()),
                     });
                 }
-                groups.push(group);
+                if self.only.is_none_or(|o| o == scenario) {
+                    groups.push(group);
+                }
             }
         }
         groups

@@ -1,0 +1,252 @@
+//! The engine on the shipped models (issue #5): init refuses every mismatch with a clear
+//! error, bad frames get their status and change nothing, reset, the extrinsic, and the
+//! CNN-only model. Runs with the frame arena installed (this crate's global allocator).
+
+extern crate lidarpose;
+
+use lidarpose_core::health::{HEALTH_ARENA_OFF, HEALTH_FRAME_GAP, HEALTH_RESET};
+use lidarpose_core::{Engine, EngineConfig, Error, Normalization, ProjectionConfig};
+use lidarpose_std::sim::{Descent, Scenario};
+use nalgebra::{Rotation3, Vector3};
+use std::path::PathBuf;
+use std::sync::OnceLock;
+
+fn model(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../models")
+        .join(name)
+}
+
+fn model_bytes(name: &str) -> Vec<u8> {
+    std::fs::read(model(name)).expect("shipped model")
+}
+
+/// Twelve consecutive scans of the first lunar test-split descent, with their stamps.
+fn scans() -> &'static [(u64, Vec<[f32; 3]>)] {
+    static SCANS: OnceLock<Vec<(u64, Vec<[f32; 3]>)>> = OnceLock::new();
+    SCANS.get_or_init(|| {
+        Descent::new(Scenario::LunarDescent, 2, 200)
+            .expect("terrain")
+            .iter()
+            .skip(20)
+            .take(12)
+            .map(|f| (f.t_ns, f.xyz()))
+            .collect()
+    })
+}
+
+fn init_error(bytes: &[u8], cfg: EngineConfig) -> (Error, String) {
+    match Engine::new(bytes, cfg) {
+        Ok(_) => panic!("init accepted a bad model or configuration"),
+        Err(e) => (e.code, e.detail),
+    }
+}
+
+#[test]
+fn init_refuses_a_projection_that_differs_from_the_models_metadata() {
+    let bytes = model_bytes("flight.onnx");
+    let base = EngineConfig::flash_lunar();
+    let with = |f: &dyn Fn(&mut ProjectionConfig)| {
+        let mut cfg = base;
+        f(&mut cfg.projection);
+        cfg
+    };
+    let cases: [(&str, EngineConfig); 7] = [
+        ("plane_h", with(&|p| p.plane_h = 32)),
+        ("q_f", with(&|p| p.q_f = 181.0)),
+        ("depth_cells", with(&|p| p.depth_cells = 32)),
+        ("centre", with(&|p| p.centre = [0.0, 0.0, 1.1])),
+        (
+            "hysteresis",
+            with(&|p| p.normalization = Normalization::RangeScaled { hysteresis: 0.1 }),
+        ),
+        (
+            "normalization",
+            with(&|p| p.normalization = Normalization::Metric),
+        ),
+        ("quantize_depth", with(&|p| p.quantize_depth = true)),
+    ];
+    for (field, cfg) in cases {
+        let (code, detail) = init_error(&bytes, cfg);
+        assert_eq!(code, Error::ModelMismatch, "{field}: {detail}");
+        assert!(detail.contains(field), "{field} not named in: {detail}");
+    }
+    // The drone model is refused for the flash projection, the lunar one for the VLP-16's.
+    let (code, _) = init_error(&model_bytes("flight_drone.onnx"), base);
+    assert_eq!(code, Error::ModelMismatch);
+    let (code, _) = init_error(&bytes, EngineConfig::vlp16_drone());
+    assert_eq!(code, Error::ModelMismatch);
+}
+
+#[test]
+fn init_refuses_corrupt_bytes_and_a_wrong_contract_version() {
+    let bytes = model_bytes("flight.onnx");
+    let cfg = EngineConfig::flash_lunar();
+    assert_eq!(
+        init_error(&bytes[..bytes.len() / 2], cfg).0,
+        Error::ModelUnreadable
+    );
+    assert_eq!(
+        init_error(b"not an onnx model at all", cfg).0,
+        Error::ModelUnreadable
+    );
+    assert_eq!(init_error(&[], cfg).0, Error::ModelUnreadable);
+    let missing = Engine::from_path(model("no-such.onnx"), cfg)
+        .err()
+        .expect("refused");
+    assert_eq!(missing.code, Error::ModelUnreadable);
+    assert!(missing.detail.contains("no-such.onnx"));
+
+    // metadata_props entry: key "lidarpose.contract", then field 2 (value) of length 1, "1".
+    let key = b"lidarpose.contract\x12\x011";
+    let at = bytes
+        .windows(key.len())
+        .position(|w| w == key)
+        .expect("the contract entry is in the file");
+    let mut patched = bytes.clone();
+    patched[at + key.len() - 1] = b'2';
+    let (code, detail) = init_error(&patched, cfg);
+    assert_eq!(code, Error::ModelMismatch);
+    assert!(detail.contains("contract version 2"), "{detail}");
+
+    let bad_gap = EngineConfig {
+        max_frame_gap: 0.5,
+        ..cfg
+    };
+    assert_eq!(init_error(&bytes, bad_gap).0, Error::InvalidConfig);
+}
+
+#[test]
+fn bad_frames_get_their_status_and_change_nothing() {
+    let cfg = EngineConfig {
+        projection: ProjectionConfig {
+            max_points: 20_000,
+            ..ProjectionConfig::flash_lunar()
+        },
+        ..EngineConfig::flash_lunar()
+    };
+    let bytes = model_bytes("flight.onnx");
+    let mut clean = Engine::new(&bytes, cfg).expect("loads");
+    let mut noisy = Engine::new(&bytes, cfg).expect("loads");
+    let nans = vec![[f32::NAN; 3]; 500];
+    let far = vec![[1e30f32, -1e30, 1e30]; 500];
+    let big = vec![[0.0f32, 0.0, 1.0]; 20_001];
+    for (k, (t, scan)) in scans().iter().enumerate() {
+        let want = clean.step(scan, *t).expect("good scan");
+        if k > 0 {
+            assert_eq!(noisy.step(&[], *t).err(), Some(Error::EmptyScan));
+            assert_eq!(noisy.step(&big, *t).err(), Some(Error::ScanTooLarge));
+            assert_eq!(noisy.step(&nans, *t).err(), Some(Error::NoValidPoints));
+            assert!(noisy.step(&far, *t).is_err());
+            let previous = scans()[k - 1].0;
+            assert_eq!(noisy.step(scan, previous).err(), Some(Error::TimeBackwards));
+            assert_eq!(
+                noisy.step(scan, previous - 1).err(),
+                Some(Error::TimeBackwards)
+            );
+        }
+        let got = noisy.step(scan, *t).expect("good scan after bad ones");
+        // Bit-equal: the failures left the LSTM state, the ring, the pose and the clock alone.
+        assert_eq!(got.raw, want.raw, "frame {k}");
+        assert_eq!(got.pose, want.pose, "frame {k}");
+        assert_eq!(got.health.flags, want.health.flags, "frame {k}");
+        assert_eq!(got.health.flags & HEALTH_ARENA_OFF, 0);
+        assert_eq!(got.health.flags & HEALTH_RESET != 0, k == 0);
+    }
+}
+
+#[test]
+fn reset_starts_a_new_sequence_and_a_gap_is_flagged() {
+    let mut engine = Engine::from_path(model("flight.onnx"), EngineConfig::flash_lunar()).unwrap();
+    let s = scans();
+    let first: Vec<_> = s[..4]
+        .iter()
+        .map(|(t, p)| engine.step(p, *t).unwrap())
+        .collect();
+    engine.reset();
+    let again: Vec<_> = s[..4]
+        .iter()
+        .map(|(t, p)| engine.step(p, *t).unwrap())
+        .collect();
+    for (a, b) in first.iter().zip(&again) {
+        assert_eq!(a.raw, b.raw);
+        assert_eq!(a.pose, b.pose);
+    }
+    assert!(again[0].health.has(HEALTH_RESET));
+    assert_eq!(again[0].pose, nalgebra::Isometry3::identity());
+    assert_eq!(again[3].health.frames, 4);
+    // Skipping two scans (three periods) raises the gap flag, a normal step does not.
+    let gap = engine.step(&s[6].1, s[6].0).unwrap();
+    assert!(gap.health.has(HEALTH_FRAME_GAP));
+    assert_eq!(gap.health.dt_ns, s[6].0 - s[3].0);
+    let next = engine.step(&s[7].1, s[7].0).unwrap();
+    assert!(!next.health.has(HEALTH_FRAME_GAP));
+}
+
+#[test]
+fn the_extrinsic_is_applied_to_the_points_and_undone_on_the_output() {
+    let plain_cfg = EngineConfig::flash_lunar();
+    // E maps the input frame onto the model's; feed E⁻¹ p so the model sees p again.
+    let e = Rotation3::from_axis_angle(&Vector3::x_axis(), std::f32::consts::FRAC_PI_2);
+    let mounted_cfg = EngineConfig {
+        extrinsic: Some(e),
+        ..plain_cfg
+    };
+    let mut plain = Engine::from_path(model("flight.onnx"), plain_cfg).unwrap();
+    let mut mounted = Engine::from_path(model("flight.onnx"), mounted_cfg).unwrap();
+    for (t, scan) in &scans()[..6] {
+        let moved: Vec<[f32; 3]> = scan
+            .iter()
+            .map(|p| {
+                let v = e.inverse() * Vector3::new(p[0], p[1], p[2]);
+                [v.x, v.y, v.z]
+            })
+            .collect();
+        let a = plain.step(scan, *t).unwrap();
+        let b = mounted.step(&moved, *t).unwrap();
+        // In the input frame: R_S = Eᵀ R_M E, T_S = Eᵀ T_M.
+        let want_r = e.inverse() * a.relative.rotation * e;
+        let want_t = e.inverse() * a.relative.translation;
+        let dr = (want_r.matrix() - b.relative.rotation.matrix()).amax();
+        let dt = (want_t - b.relative.translation).amax();
+        let scale = a.relative.translation.amax().max(1e-3);
+        assert!(
+            dr < 1e-3 && dt < 1e-2 * scale,
+            "rotation {dr}, translation {dt} (of {scale})"
+        );
+        assert!((a.raw[9] - b.raw[9]).abs() <= 1e-2 * a.raw[9].abs().max(1e-3));
+    }
+}
+
+#[test]
+fn the_cnn_only_model_runs_without_state() {
+    let mut engine =
+        Engine::from_path(model("cnn_only.onnx"), EngineConfig::flash_lunar()).unwrap();
+    assert_eq!(engine.model_info().recurrent, None);
+    let mut flight = Engine::from_path(model("flight.onnx"), EngineConfig::flash_lunar()).unwrap();
+    assert_eq!(flight.model_info().recurrent, Some((2, 192)));
+    let s = scans();
+    for (t, p) in &s[..5] {
+        let a = engine.step(p, *t).unwrap();
+        let b = flight.step(p, *t).unwrap();
+        assert!(a.raw.iter().all(|v| v.is_finite()));
+        assert_eq!(a.health.flags & HEALTH_RESET, b.health.flags & HEALTH_RESET);
+    }
+    // Its estimates are the same after each reset (the range scale's hysteresis carries
+    // history, so only a reset gives the same images again), and they move the sensor along the descent
+    // as the LSTM model's do (both models point the same way along the boresight).
+    engine.reset();
+    let first: Vec<_> = s[5..8]
+        .iter()
+        .map(|(t, p)| engine.step(p, *t).unwrap())
+        .collect();
+    engine.reset();
+    let again: Vec<_> = s[5..8]
+        .iter()
+        .map(|(t, p)| engine.step(p, *t).unwrap())
+        .collect();
+    assert_eq!(first[2].raw, again[2].raw);
+    let z = |e: &lidarpose_core::Estimate| e.relative.translation.z;
+    let b = flight.step(&s[5].1, s[5].0).unwrap();
+    assert!(z(&first[1]) * z(&b) > 0.0, "{} vs {}", z(&first[1]), z(&b));
+}
