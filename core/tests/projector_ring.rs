@@ -223,6 +223,33 @@ fn hysteresis_holds_the_scale_and_skips_the_second_projection() {
 }
 
 #[test]
+fn constant_cost_changes_no_pair_and_no_report() {
+    let cfg = ProjectionConfig {
+        q_f: 100.0,
+        centre: [0.0, 0.0, 1.0],
+        normalization: Normalization::RangeScaled { hysteresis: 0.05 },
+        ..ProjectionConfig::default()
+    };
+    let mut plain = Projector::with_owned_storage(cfg).unwrap();
+    let mut constant = Projector::with_owned_storage(cfg).unwrap();
+    constant.set_constant_cost(true);
+    // Held, held, stepped, held, a bad scan, held: every path of the ring.
+    for r in [1000.0f32, 990.0, 980.0, 900.0, 890.0, f32::NAN, 880.0] {
+        let scan = nadir_cloud(r);
+        assert_eq!(plain.push(&scan), constant.push(&scan), "range {r}");
+        match (plain.pair(), constant.pair()) {
+            (Some(a), Some(b)) => {
+                assert_eq!(
+                    (a.older(), a.newer(), a.scale()),
+                    (b.older(), b.newer(), b.scale())
+                )
+            }
+            (a, b) => assert_eq!(a.is_none(), b.is_none()),
+        }
+    }
+}
+
+#[test]
 fn degenerate_scales_are_errors() {
     let cfg = ProjectionConfig {
         normalization: Normalization::RangeScaled { hysteresis: 0.0 },

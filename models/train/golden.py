@@ -74,7 +74,8 @@ def main():
     manifest_path = a.out / "manifest.json"
     manifest = json.loads(manifest_path.read_text()) if manifest_path.exists() else {"inputs": {}, "models": {}}
     manifest["runtime"] = f"onnxruntime {ort.__version__} (CPUExecutionProvider, 1 thread)"
-    manifest["tolerance"] = {"f32_abs": 1e-5}
+    # |tract - ort| <= f32_abs + f32_rel * |ort| (the LSTM cell state reaches |c| ~ 32).
+    manifest["tolerance"] = {"f32_abs": 1e-5, "f32_rel": 1e-6}
     inputs_file = f"{a.name}_inputs.npz"
     np.savez_compressed(a.out / inputs_file, image=np.ascontiguousarray(images, dtype=np.float32))
     manifest["inputs"][a.name] = {

@@ -4,10 +4,11 @@
 //! budgets (wall time and instruction counts), the paper's accuracy metrics (T_error, e^T,
 //! roll/pitch/yaw errors, with evo-compatible definitions), reports and Monte Carlo
 //! campaigns, and the `lidarpose` / `lidarpose-verify` binaries. So far: [`shipped`], the
-//! shipped models' golden manifest and arrays.
+//! shipped models' golden manifest and arrays, and [`golden`], the engine against them.
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+pub mod golden;
 pub mod shipped;
 
 pub use lidarpose_std as std_adapters;

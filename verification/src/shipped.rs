@@ -69,8 +69,18 @@ pub struct Manifest {
 /// Tolerances per precision.
 #[derive(Debug, Clone, Copy, Deserialize)]
 pub struct Tolerance {
-    /// Largest absolute difference for f32 outputs.
+    /// Absolute part of the f32 tolerance.
     pub f32_abs: f64,
+    /// Relative part of the f32 tolerance: an element passes when
+    /// `|tract − golden| ≤ f32_abs + f32_rel · |golden|` (numpy's `allclose` rule). The LSTM
+    /// cell state reaches |c| ≈ 32, where one f32 ulp is 3.8e-6, so a purely absolute 1e-5
+    /// would fail on a few ulps of summation order. Absent in older manifests: 1e-6 (8 ulp).
+    #[serde(default = "default_f32_rel")]
+    pub f32_rel: f64,
+}
+
+fn default_f32_rel() -> f64 {
+    1e-6
 }
 
 /// One set of consecutive network inputs.

@@ -448,6 +448,41 @@ impl Engine {
         Ok((raw, state))
     }
 
+    /// The network alone, for verification against goldens: one pair image (`6H · W` floats,
+    /// the contract's `image`) and a state (`h`, `c`, `layers · hidden` floats each; `None`
+    /// for zeros, ignored by a CNN-only model) in; the raw 12 outputs (eq. 3) and the next
+    /// state out. It neither reads nor changes the engine's own state, and it allocates: it
+    /// is not the frame path.
+    pub fn network(
+        &mut self,
+        image: &[f32],
+        state: Option<(&[f32], &[f32])>,
+    ) -> Result<([f32; 12], Option<(Vec<f32>, Vec<f32>)>), Error> {
+        let tensor = Tensor::from_shape(&self.image_shape, image).map_err(inference_error)?;
+        let sized = |shape: &[usize], v: &[f32]| {
+            Tensor::from_shape(shape, v).map_err(|_| Error::BufferSize)
+        };
+        let zero = |t: &Tensor| Tensor::zero::<f32>(t.shape()).map_err(inference_error);
+        let run_state = match (self.carried.as_ref(), state) {
+            (Some((h, c)), Some((sh, sc))) => Some((sized(h.shape(), sh)?, sized(c.shape(), sc)?)),
+            (Some((h, c)), None) => Some((zero(h)?, zero(c)?)),
+            (None, _) => None,
+        };
+        let saved = core::mem::replace(&mut self.carried, run_state);
+        let result = self.run_network(tensor);
+        self.carried = saved;
+        let (raw, next) = result?;
+        let flat = |t: &Tensor| -> Result<Vec<f32>, Error> {
+            let view = t.try_as_plain_ram().map_err(inference_error)?;
+            Ok(view.as_slice::<f32>().map_err(inference_error)?.to_vec())
+        };
+        let next = match next {
+            Some((h, c)) => Some((flat(&h)?, flat(&c)?)),
+            None => None,
+        };
+        Ok((raw, next))
+    }
+
     /// One network run on `pair` (6H × W floats) without touching the carried state.
     fn infer(&mut self, pair: &[f32]) -> Result<[f32; 12], Error> {
         let image = Tensor::from_shape(&self.image_shape, pair).map_err(inference_error)?;

@@ -101,6 +101,7 @@ pub struct Projector<B> {
     next_older: Option<Slot>,
     samples: heapless::Vec<f64, SCALE_SAMPLES>,
     last_stats: FrameStats,
+    constant_cost: bool,
 }
 
 impl<B: AsRef<[f32]> + AsMut<[f32]>> Projector<B> {
@@ -117,12 +118,22 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Projector<B> {
             next_older: None,
             samples: heapless::Vec::new(),
             last_stats: FrameStats::default(),
+            constant_cost: false,
         })
     }
 
     /// The configuration.
     pub fn config(&self) -> &ProjectionConfig {
         &self.cfg
+    }
+
+    /// Constant cost (`RangeScaled` only): project every scan a second time at its own scale
+    /// even when the hysteresis kept the pair's scale, into the spare slot, so that every
+    /// frame does the same work. Off by default; the engine turns it on, because a frame
+    /// whose scale steps would otherwise cost one projection more than the others (about 7 %
+    /// of the flight model's frame in instructions). The results are the same either way.
+    pub fn set_constant_cost(&mut self, on: bool) {
+        self.constant_cost = on;
     }
 
     /// Forgets every frame; the next scan starts a new sequence.
@@ -216,6 +227,13 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Projector<B> {
                     };
                     reprojected = true;
                 }
+            }
+        } else if self.constant_cost
+            && matches!(cfg.normalization, Normalization::RangeScaled { .. })
+        {
+            if let Some(b) = second_free {
+                // The same work as a scale step, into the spare slot; nothing reads it.
+                project_frame(&cfg, points, own_scale, self.slot_mut(b)?)?;
             }
         }
         self.pair = previous.map(|p| (p.index, a, pair_scale));
