@@ -457,7 +457,7 @@ impl Engine {
         &mut self,
         image: &[f32],
         state: Option<(&[f32], &[f32])>,
-    ) -> Result<([f32; 12], Option<(Vec<f32>, Vec<f32>)>), Error> {
+    ) -> Result<NetworkOutput, Error> {
         let tensor = Tensor::from_shape(&self.image_shape, image).map_err(inference_error)?;
         let sized = |shape: &[usize], v: &[f32]| {
             Tensor::from_shape(shape, v).map_err(|_| Error::BufferSize)
@@ -492,6 +492,10 @@ impl Engine {
 
 /// The LSTM state `(h, c)`.
 type State = (Tensor, Tensor);
+
+/// [`Engine::network`]'s result: the raw 12 outputs and, for a recurrent model, the next
+/// state `(h, c)` flattened.
+pub type NetworkOutput = ([f32; 12], Option<(Vec<f32>, Vec<f32>)>);
 
 /// What a successful step changes, applied only once the whole frame has succeeded.
 struct Commit {
