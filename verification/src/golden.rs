@@ -96,11 +96,7 @@ fn engine_config(scenario: &str) -> Option<EngineConfig> {
 
 fn frame<'a>(a: &'a Array, k: usize, model: &str, name: &str) -> Result<&'a [f32], GoldenError> {
     let frames = a.shape.first().copied().unwrap_or(0) as usize;
-    let per = if frames == 0 {
-        0
-    } else {
-        a.data.len() / frames
-    };
+    let per = a.data.len().checked_div(frames).unwrap_or(0);
     a.data
         .get(k * per..(k + 1) * per)
         .ok_or_else(|| GoldenError::Shape {
