@@ -143,7 +143,7 @@ fn peer(
 ) {
     let mut projector = Projector::with_owned_storage(p).expect("projector");
     let mut images = Vec::new();
-    for scan in scans.iter().chain(scans.first()) {
+    for scan in scans {
         if projector.push(scan).expect("projects").pair_ready {
             let mut img = vec![0.0f32; p.pair_len()];
             projector
