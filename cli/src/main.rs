@@ -6,6 +6,8 @@
 //!   terrain seed), in parallel;
 //! * `lidarpose render`: the README pictures of terrains and scans.
 
+mod demo;
+
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use lidarpose_core::{Normalization, ProjectionConfig};
@@ -15,6 +17,11 @@ use lidarpose_std::sim::terrain::{load_heightmap, HeightmapScale};
 use lidarpose_std::sim::{render, Scenario, Surface, Terrain};
 use std::path::PathBuf;
 use std::process::ExitCode;
+
+// The frame arena serves the engine's per-frame allocations, as in the C library.
+#[global_allocator]
+static ALLOCATOR: lidarpose_core::engine::arena::FrameArena<std::alloc::System> =
+    lidarpose_core::engine::arena::FrameArena::new(std::alloc::System);
 
 #[derive(Parser)]
 #[command(
@@ -29,6 +36,9 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// The main job: a simulated lunar descent through the shipped flight model, with its
+    /// metrics, latency, MCAP, TUM and plot (README).
+    Demo(demo::DemoArgs),
     /// Simulate one sequence.
     Simulate(SimulateArgs),
     /// Generate the training dataset.
@@ -305,6 +315,7 @@ fn make_dataset(args: DatasetArgs) -> Result<(), String> {
 
 fn main() -> ExitCode {
     let result = match Cli::parse().command {
+        Command::Demo(args) => demo::demo(args),
         Command::Simulate(args) => simulate(args),
         Command::Dataset(args) => make_dataset(args),
         Command::Render { out } => render::readme_pictures(&out)

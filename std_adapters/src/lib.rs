@@ -1,6 +1,7 @@
 //! `lidarpose-std`: the std side of lidarpose.
 //!
-//! * [`io`]: file drivers: KITTI folders, TUM poses, MCAP (ROS 2 messages).
+//! * [`io`]: file drivers: KITTI folders, TUM poses, MCAP (ROS 2 messages, Foxglove schemas).
+//! * [`replay`]: the outputs of an engine run (TUM, MCAP), written frame by frame.
 //! * [`sim`]: the lunar-landing simulator (terrain, ray casting, sensors, trajectories) and
 //!   the dataset generator.
 //!
@@ -8,6 +9,7 @@
 #![forbid(unsafe_code)]
 
 pub mod io;
+pub mod replay;
 pub mod sim;
 
 pub use lidarpose_core as core;

@@ -10,6 +10,7 @@
 
 pub mod accuracy;
 pub mod golden;
+pub mod plot;
 pub mod shipped;
 
 pub use lidarpose_std as std_adapters;

@@ -1,6 +1,8 @@
-//! [`SequenceMcapWriter`]: records point clouds and poses into an MCAP file as ROS 2 messages
-//! (profile `ros2`, schema encoding `ros2msg`, message encoding `cdr`, zstd chunks), readable
-//! by Foxglove, `ros2 bag` (rosbag2 MCAP storage) and the `mcap` tools.
+//! [`SequenceMcapWriter`]: records point clouds and poses into an MCAP file (zstd chunks),
+//! either as ROS 2 messages (profile `ros2`, schema encoding `ros2msg`, message encoding
+//! `cdr`), readable by Foxglove, `ros2 bag` (rosbag2 MCAP storage) and the `mcap` tools, or
+//! as Foxglove schemas (no profile, `protobuf`; [`SequenceMcapWriter::create_foxglove`]),
+//! which Foxglove shows natively.
 
 use super::ros2::{
     PointCloud2Msg, PoseStampedMsg, TfMessage, TransformStampedMsg, POINTCLOUD2_SCHEMA,
@@ -19,8 +21,26 @@ use std::path::{Path, PathBuf};
 /// One registered topic: its MCAP channel, its message type, its next sequence number.
 struct Topic {
     channel_id: u16,
-    msg_type: &'static str,
+    msg_type: String,
     sequence: u32,
+}
+
+/// A message type as MCAP records it.
+struct SchemaSpec<'a> {
+    name: &'a str,
+    encoding: &'a str,
+    data: &'a [u8],
+    message_encoding: &'a str,
+}
+
+/// A ROS 2 message type (`ros2msg` schema, CDR messages).
+fn ros2(name: &'static str, schema: &'static str) -> SchemaSpec<'static> {
+    SchemaSpec {
+        name,
+        encoding: SCHEMA_ENCODING,
+        data: schema.as_bytes(),
+        message_encoding: "cdr",
+    }
 }
 
 /// Writes `sensor_msgs/msg/PointCloud2` and `geometry_msgs/msg/PoseStamped` messages to an
@@ -40,17 +60,29 @@ struct Topic {
 pub struct SequenceMcapWriter {
     path: PathBuf,
     writer: Writer<BufWriter<File>>,
-    schemas: HashMap<&'static str, u16>,
+    schemas: HashMap<String, u16>,
+    profile: &'static str,
     topics: HashMap<String, Topic>,
     messages: u64,
 }
 
 impl SequenceMcapWriter {
-    /// Creates (or truncates) `path` and writes the MCAP header (profile `ros2`).
+    /// Creates (or truncates) `path` and writes the MCAP header (profile `ros2`): for the
+    /// ROS 2 messages (`write_cloud`, `write_pose`, `write_transform`).
     pub fn create(path: &Path) -> Result<Self, IoError> {
+        Self::create_with_profile(path, "ros2")
+    }
+
+    /// Creates (or truncates) `path` with no profile: for the Foxglove schemas
+    /// (`write_foxglove`).
+    pub fn create_foxglove(path: &Path) -> Result<Self, IoError> {
+        Self::create_with_profile(path, "")
+    }
+
+    fn create_with_profile(path: &Path, profile: &'static str) -> Result<Self, IoError> {
         let file = File::create(path).map_err(|e| IoError::io(path, e))?;
         let writer = WriteOptions::new()
-            .profile("ros2")
+            .profile(profile)
             .compression(Some(Compression::Zstd))
             .create(BufWriter::new(file))
             .map_err(|e| IoError::mcap(path, e))?;
@@ -58,6 +90,7 @@ impl SequenceMcapWriter {
             path: path.to_path_buf(),
             writer,
             schemas: HashMap::new(),
+            profile,
             topics: HashMap::new(),
             messages: 0,
         })
@@ -73,7 +106,12 @@ impl SequenceMcapWriter {
         points: &[[f32; 4]],
     ) -> Result<(), IoError> {
         let data = PointCloud2Msg::from_xyzi(stamp_ns, frame_id, points)?.encode()?;
-        self.write_message(topic, POINTCLOUD2_TYPE, POINTCLOUD2_SCHEMA, stamp_ns, &data)
+        self.write_message(
+            topic,
+            &ros2(POINTCLOUD2_TYPE, POINTCLOUD2_SCHEMA),
+            stamp_ns,
+            &data,
+        )
     }
 
     /// Writes `pose` (`W_T_L`, with `frame_id` naming `W`) as a `PoseStamped` on `topic`.
@@ -92,8 +130,7 @@ impl SequenceMcapWriter {
         let data = msg.encode()?;
         self.write_message(
             topic,
-            POSE_STAMPED_TYPE,
-            POSE_STAMPED_SCHEMA,
+            &ros2(POSE_STAMPED_TYPE, POSE_STAMPED_SCHEMA),
             stamp_ns,
             &data,
         )
@@ -118,7 +155,43 @@ impl SequenceMcapWriter {
             }],
         };
         let data = msg.encode()?;
-        self.write_message(topic, TF_MESSAGE_TYPE, TF_MESSAGE_SCHEMA, stamp_ns, &data)
+        self.write_message(
+            topic,
+            &ros2(TF_MESSAGE_TYPE, TF_MESSAGE_SCHEMA),
+            stamp_ns,
+            &data,
+        )
+    }
+
+    /// Writes a Foxglove schema message (`foxglove::messages::PoseInFrame`, `PosesInFrame`,
+    /// `PointCloud`, ...: protobuf, with its descriptor as the schema) on `topic`. Only in a
+    /// file made by [`create_foxglove`](Self::create_foxglove): the `ros2` profile requires
+    /// CDR on every channel.
+    pub fn write_foxglove<M: foxglove::Encode>(
+        &mut self,
+        topic: &str,
+        stamp_ns: u64,
+        msg: &M,
+    ) -> Result<(), IoError> {
+        if self.profile == "ros2" {
+            return Err(IoError::InvalidData(format!(
+                "{}: a ros2-profile file takes CDR messages only, not Foxglove protobuf",
+                self.path.display()
+            )));
+        }
+        let schema = M::get_schema().ok_or_else(|| {
+            IoError::InvalidData(format!("{topic}: the message type has no schema"))
+        })?;
+        let mut data = Vec::with_capacity(msg.encoded_len().unwrap_or(256));
+        msg.encode(&mut data)
+            .map_err(|e| IoError::InvalidData(format!("{topic}: encoding failed: {e}")))?;
+        let spec = SchemaSpec {
+            name: &schema.name,
+            encoding: &schema.encoding,
+            data: &schema.data,
+            message_encoding: &M::get_message_encoding(),
+        };
+        self.write_message(topic, &spec, stamp_ns, &data)
     }
 
     /// Number of messages written so far.
@@ -131,31 +204,31 @@ impl SequenceMcapWriter {
     fn write_message(
         &mut self,
         topic: &str,
-        msg_type: &'static str,
-        schema: &'static str,
+        schema: &SchemaSpec<'_>,
         stamp_ns: u64,
         data: &[u8],
     ) -> Result<(), IoError> {
         let path = &self.path;
+        let msg_type = schema.name;
         if !self.topics.contains_key(topic) {
             let schema_id = match self.schemas.get(msg_type) {
                 Some(&id) => id,
                 None => {
                     let id = self
                         .writer
-                        .add_schema(msg_type, SCHEMA_ENCODING, schema.as_bytes())
+                        .add_schema(msg_type, schema.encoding, schema.data)
                         .map_err(|e| IoError::mcap(path, e))?;
-                    self.schemas.insert(msg_type, id);
+                    self.schemas.insert(msg_type.to_string(), id);
                     id
                 }
             };
             let channel_id = self
                 .writer
-                .add_channel(schema_id, topic, "cdr", &BTreeMap::new())
+                .add_channel(schema_id, topic, schema.message_encoding, &BTreeMap::new())
                 .map_err(|e| IoError::mcap(path, e))?;
             let t = Topic {
                 channel_id,
-                msg_type,
+                msg_type: msg_type.to_string(),
                 sequence: 0,
             };
             self.topics.insert(topic.to_string(), t);

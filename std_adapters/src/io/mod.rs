@@ -19,6 +19,7 @@
 
 pub mod cdr;
 pub mod error;
+pub mod foxglove_msgs;
 pub mod kitti;
 pub mod mcap_out;
 pub mod ros2;
