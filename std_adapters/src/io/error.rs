@@ -74,6 +74,27 @@ pub enum IoError {
         msg: String,
     },
 
+    /// A binary or structured file (PCD, PLY, MCAP, ...) that is corrupt or truncated at a
+    /// known byte offset. Readers that stream deliver everything valid before it first.
+    #[error("{}: at byte {offset}: {msg}", path.display())]
+    Corrupt {
+        /// The file.
+        path: PathBuf,
+        /// Byte offset of the first invalid or missing byte.
+        offset: u64,
+        /// What was wrong.
+        msg: String,
+    },
+
+    /// A file format or variant this reader does not read (with what it found).
+    #[error("{}: unsupported: {msg}", path.display())]
+    Unsupported {
+        /// The file.
+        path: PathBuf,
+        /// What is not supported.
+        msg: String,
+    },
+
     /// A value that cannot be written in the target format (a non-finite pose, a time stamp
     /// out of range, a key with a separator in it, ...), or a point layout that cannot be read.
     #[error("invalid data: {0}")]
@@ -107,6 +128,23 @@ impl IoError {
     /// An [`IoError::Inconsistent`] about `path`.
     pub fn inconsistent(path: &Path, msg: impl Display) -> Self {
         IoError::Inconsistent {
+            path: path.to_path_buf(),
+            msg: msg.to_string(),
+        }
+    }
+
+    /// An [`IoError::Corrupt`] in `path` at byte `offset`.
+    pub fn corrupt(path: &Path, offset: u64, msg: impl Display) -> Self {
+        IoError::Corrupt {
+            path: path.to_path_buf(),
+            offset,
+            msg: msg.to_string(),
+        }
+    }
+
+    /// An [`IoError::Unsupported`] about `path`.
+    pub fn unsupported(path: &Path, msg: impl Display) -> Self {
+        IoError::Unsupported {
             path: path.to_path_buf(),
             msg: msg.to_string(),
         }

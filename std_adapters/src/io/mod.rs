@@ -10,6 +10,8 @@
 //! * [`tum`]: TUM RGB-D trajectories (`t tx ty tz qx qy qz qw`).
 //! * [`cdr`], [`ros2`]: CDR encoding of ROS 2 `PointCloud2` and `PoseStamped`, and their
 //!   `ros2msg` schemas.
+//! * [`cloud`]: point-cloud files (PCD, PLY, KITTI .bin, CSV/XYZ).
+//! * [`mcap_in`]: reading MCAP recordings (ROS 2 `PointCloud2`, `foxglove.PointCloud`, poses).
 //! * [`mcap_out`]: an MCAP recorder of clouds and poses.
 //!
 //! Every reader fails with a clear [`IoError`] (file, line, byte) instead of skipping or
@@ -18,9 +20,11 @@
 //! with its summary only after [`mcap_out::SequenceMcapWriter::finish`]).
 
 pub mod cdr;
+pub mod cloud;
 pub mod error;
 pub mod foxglove_msgs;
 pub mod kitti;
+pub mod mcap_in;
 pub mod mcap_out;
 pub mod ros2;
 mod text;

@@ -1,0 +1,1 @@
+//! Point-cloud files: PCD, PLY, KITTI .bin and CSV/XYZ (being written; see issue #6).

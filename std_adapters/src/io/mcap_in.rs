@@ -1,0 +1,1 @@
+//! Reading MCAP recordings (being written; see issue #6).
