@@ -85,6 +85,8 @@ fn main() {
     let cap = || Vec::with_capacity(frames);
     let (mut total, mut proj, mut net, mut so3) = (cap(), cap(), cap(), cap());
     let mut calls_before = 0;
+    let mut worst_residual = 0.0f32;
+    let mut flagged = 0usize;
     for k in 0..warm + frames {
         t += period;
         let scan = &scans[ping_pong(k, scans.len())];
@@ -95,6 +97,8 @@ fn main() {
             calls_before = system_allocator_calls();
         }
         if k >= warm {
+            worst_residual = worst_residual.max(est.health.orthonormality_residual);
+            flagged += usize::from(!est.health.trusted());
             total.push(ms);
             proj.push(est.times.projection_ns as f64 * 1e-6);
             net.push(est.times.inference_ns as f64 * 1e-6);
@@ -110,6 +114,10 @@ fn main() {
     println!(
         "arena: capacity {} B, high-water {} B, overflows {}; system allocator calls in the timed frames: {calls}",
         a.capacity, a.high_water, a.overflows
+    );
+    println!(
+        "health: worst orthonormality residual {worst_residual:.4} (flag above {}), frames flagged untrusted {flagged}",
+        lidarpose_core::health::HEALTH_RESIDUAL_LIMIT
     );
     println!(
         "budget: median {p50:.3} ms (≤ 4 ms: {}), p99/median {:.3} (≤ 1.3: {})",
