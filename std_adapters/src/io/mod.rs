@@ -35,6 +35,7 @@ pub use kitti::{
     format_kitti_pose, read_kitti_poses, read_times, read_velodyne_bin, write_velodyne_bin,
     KittiCalib, KittiSequence, KittiSequenceWriter,
 };
+pub use mcap_in::{McapItem, McapReader, McapReaderOptions, McapSummary};
 pub use mcap_out::SequenceMcapWriter;
 pub use ros2::{PointCloud2Msg, PointField, PoseStampedMsg};
 pub use tum::{format_tum_line, read_tum, TumWriter};
