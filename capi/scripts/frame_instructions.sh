@@ -11,7 +11,7 @@ cargo build --release -p lidarpose-capi --example frame_instructions
 dir=$(mktemp -d)
 valgrind --tool=callgrind --callgrind-out-file="$dir/cg.out" --collect-atstart=no \
   --toggle-collect='frame_instructions::frame' --dump-after='frame_instructions::frame' \
-  target/release/examples/frame_instructions "$frames" > "$dir/stdout" 2> "$dir/stderr"
+  "${CARGO_TARGET_DIR:-target}/release/examples/frame_instructions" "$frames" > "$dir/stdout" 2> "$dir/stderr"
 counts=()
 for f in $(ls "$dir"/cg.out.* | sort -t. -k3 -n); do
   ir=$(awk '/^summary:/ {print $2}' "$f")

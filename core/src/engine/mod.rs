@@ -189,8 +189,10 @@ impl Engine {
             Some(_) => return Err(InitError::new(Error::ModelMismatch, "state tensors")),
             None => None,
         };
-        let projector =
+        let mut projector =
             Projector::with_owned_storage(p).map_err(|e| InitError::new(e, "projector storage"))?;
+        // Every frame does the same work (see `Projector::set_constant_cost`).
+        projector.set_constant_cost(true);
         if arena::reserve(cfg.arena_bytes).is_none() {
             return Err(InitError::new(
                 Error::InvalidConfig,
