@@ -7,6 +7,7 @@
 //! * `lidarpose render`: the README pictures of terrains and scans.
 
 mod demo;
+mod replay;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -39,6 +40,9 @@ enum Command {
     /// The main job: a simulated lunar descent through the shipped flight model, with its
     /// metrics, latency, MCAP, TUM and plot (README).
     Demo(demo::DemoArgs),
+    /// Recorded scans (MCAP, KITTI folder, cloud files) through the engine: poses, MCAP,
+    /// metrics against ground truth.
+    Replay(replay::ReplayArgs),
     /// Simulate one sequence.
     Simulate(SimulateArgs),
     /// Generate the training dataset.
@@ -316,6 +320,7 @@ fn make_dataset(args: DatasetArgs) -> Result<(), String> {
 fn main() -> ExitCode {
     let result = match Cli::parse().command {
         Command::Demo(args) => demo::demo(args),
+        Command::Replay(args) => replay::replay(args),
         Command::Simulate(args) => simulate(args),
         Command::Dataset(args) => make_dataset(args),
         Command::Render { out } => render::readme_pictures(&out)

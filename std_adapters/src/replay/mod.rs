@@ -1,7 +1,15 @@
-//! Running the engine over recorded or simulated scans and writing what it estimates.
+//! Running an estimator over recorded or simulated scans and writing what it estimates.
 //!
+//! * [`source`]: the scans of an MCAP file, a KITTI folder or a folder of cloud files, one at
+//!   a time, with their ground truth when the input has one.
+//! * [`driver`]: the loop ([`run`]), generic over an [`Estimator`] (the engine, in the `lidarpose` binary;
+//!   this crate does not depend on tract).
 //! * [`record`]: the outputs of a run (TUM file, MCAP in Foxglove schemas), flushed per frame.
 
 pub mod record;
+pub mod driver;
+pub mod source;
 
 pub use record::Recorder;
+pub use driver::{run, Estimator, ReplayStats};
+pub use source::{ScanFrame, Source, TruthPose};
