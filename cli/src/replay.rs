@@ -167,7 +167,7 @@ pub fn replay(args: ReplayArgs) -> Result<(), String> {
     };
     if gt.is_empty() {
         println!("no ground truth: no metrics");
-        return Ok(());
+        return input_verdict(&stats);
     }
     let est = trajectory(read_tum(&tum).map_err(|e| e.to_string())?);
     let (est_a, gt_a) = associate(&est, &gt, 0.01);
@@ -200,5 +200,16 @@ pub fn replay(args: ReplayArgs) -> Result<(), String> {
         path.display(),
         tum.display()
     );
-    Ok(())
+    input_verdict(&stats)
+}
+
+/// A replay cut short by a damaged input fails (exit status 1) after its outputs are written.
+fn input_verdict(stats: &lidarpose_std::replay::ReplayStats) -> Result<(), String> {
+    match &stats.input_error {
+        Some(e) => Err(format!(
+            "the input ended early ({e}); the outputs hold the {} scans before it",
+            stats.scans
+        )),
+        None => Ok(()),
+    }
 }

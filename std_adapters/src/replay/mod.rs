@@ -6,10 +6,10 @@
 //!   this crate does not depend on tract).
 //! * [`record`]: the outputs of a run (TUM file, MCAP in Foxglove schemas), flushed per frame.
 
-pub mod record;
 pub mod driver;
+pub mod record;
 pub mod source;
 
-pub use record::Recorder;
 pub use driver::{run, Estimator, ReplayStats};
+pub use record::Recorder;
 pub use source::{ScanFrame, Source, TruthPose};
