@@ -65,17 +65,19 @@ pub fn matching_time_indices(a: &[f64], b: &[f64], max_diff: f64) -> Vec<(usize,
     out
 }
 
-/// evo's `associate_trajectories`: the two trajectories cut to their matched poses, in the
-/// order of the shorter one (the first when they are equally long).
+/// evo's `associate_trajectories(ref, est)`: the two trajectories cut to their matched
+/// poses, in the order of the shorter one (the estimate when they are equally long).
 pub fn associate(est: &Trajectory, gt: &Trajectory, max_diff: f64) -> (Trajectory, Trajectory) {
-    let gt_longer = gt.len() > est.len();
-    let pairs = if gt_longer {
-        matching_time_indices(&est.stamps, &gt.stamps, max_diff)
-    } else {
+    // evo: `traj_1` is the reference; the estimate's stamps are matched into it unless the
+    // estimate is strictly longer, when the reference's are matched into the estimate.
+    let est_longer = est.len() > gt.len();
+    let pairs = if est_longer {
         matching_time_indices(&gt.stamps, &est.stamps, max_diff)
             .into_iter()
             .map(|(g, e)| (e, g))
             .collect()
+    } else {
+        matching_time_indices(&est.stamps, &gt.stamps, max_diff)
     };
     let mut a = Trajectory::default();
     let mut b = Trajectory::default();

@@ -9,6 +9,7 @@
 #![warn(missing_docs)]
 
 pub mod accuracy;
+pub mod ape;
 pub mod golden;
 pub mod plot;
 pub mod shipped;
