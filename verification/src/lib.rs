@@ -3,8 +3,9 @@
 //! Planned here, each by its own issue: golden-output checks against onnxruntime, timing
 //! budgets (wall time and instruction counts), the paper's accuracy metrics (T_error, e^T,
 //! roll/pitch/yaw errors, with evo-compatible definitions), reports and Monte Carlo
-//! campaigns, and the `lidarpose` / `lidarpose-verify` binaries. So far: [`shipped`], the
-//! shipped models' golden manifest and arrays, and [`golden`], the engine against them.
+//! campaigns, and the `lidarpose-verify` binary. So far: [`shipped`] (the shipped models'
+//! golden manifest and arrays), [`golden`] (the engine against them), [`accuracy`] (the
+//! paper's metrics, evo's association), [`ape`] (evo's APE and RPE) and [`plot`].
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
