@@ -302,13 +302,8 @@ pub unsafe extern "C" fn lidarpose_push_scan(
         if h.poisoned {
             return Status::Panic;
         }
-        if n == 0 {
-            return Status::EmptyScan;
-        }
-        if n > h.engine.config().projection.max_points {
-            return Status::ScanTooLarge;
-        }
-        // SAFETY: `xyz` holds 3n floats; `[f32; 3]` has the alignment of `f32`.
+        // SAFETY: `xyz` holds 3n floats; `[f32; 3]` has the alignment of `f32`. The engine
+        // refuses n = 0 and n above the capacity itself.
         let points = unsafe { core::slice::from_raw_parts(xyz.cast::<[f32; 3]>(), n) };
         let result = catch_unwind(AssertUnwindSafe(|| h.engine.step(points, t_ns)));
         let estimate = match result {

@@ -1,6 +1,9 @@
 //! CDR encoding of ROS 2 messages, the real HDL-32E MCAP fixtures, and
 //! `SequenceMcapWriter`.
 
+mod common;
+use common::{points, pose};
+
 use lidarpose_std::io::cdr::CDR_LE_HEADER;
 use lidarpose_std::io::ros2::{
     PointCloud2Msg, PointField, PoseStampedMsg, POINTCLOUD2_SCHEMA, POINTCLOUD2_TYPE,
@@ -33,23 +36,6 @@ fn fixture(rel: &str) -> Option<Vec<u8>> {
             None
         }
     }
-}
-
-fn pose(i: usize) -> Isometry3<f64> {
-    let k = i as f64;
-    Isometry3::from_parts(
-        Translation3::new(10.0 * k, -0.25, 1000.0 + 1e-9 * k),
-        UnitQuaternion::from_scaled_axis(Vector3::new(0.1, 0.2 * k, -0.3)),
-    )
-}
-
-fn points(n: usize, seed: f32) -> Vec<[f32; 4]> {
-    (0..n)
-        .map(|i| {
-            let k = i as f32 + seed;
-            [k, -k * 0.5, k * 1e-3, (k * 0.37).fract()]
-        })
-        .collect()
 }
 
 // ---------------------------------------------------------------- CDR messages

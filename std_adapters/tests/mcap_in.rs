@@ -1,6 +1,9 @@
 //! `McapReader`: real fixtures (ROS 2 HDL-32E scans, ROS 1 files, odd and broken files),
 //! round trips through our writers, synthetic `PointCloud2` layouts, and damaged files.
 
+mod common;
+use common::{points, pose};
+
 use lidarpose_std::io::cloud::Cloud;
 use lidarpose_std::io::mcap_in::{ItemKind, McapItem, McapReader, McapReaderOptions, McapSummary};
 use lidarpose_std::io::ros2::{
@@ -11,7 +14,7 @@ use lidarpose_std::io::{IoError, SequenceMcapWriter};
 use lidarpose_std::replay::Recorder;
 use mcap::records::MessageHeader;
 use mcap::{Compression, WriteOptions};
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::Isometry3;
 use std::collections::BTreeMap;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
@@ -106,23 +109,6 @@ fn same_bits(a: &[[f32; 4]], b: &[[f32; 4]]) -> bool {
         && a.iter()
             .zip(b)
             .all(|(p, q)| p.iter().zip(q).all(|(x, y)| x.to_bits() == y.to_bits()))
-}
-
-fn pose(i: usize) -> Isometry3<f64> {
-    let k = i as f64;
-    Isometry3::from_parts(
-        Translation3::new(10.0 * k, -0.25, 1000.0 + 1e-9 * k),
-        UnitQuaternion::from_scaled_axis(Vector3::new(0.1, 0.2 * k, -0.3)),
-    )
-}
-
-fn points(n: usize, seed: f32) -> Vec<[f32; 4]> {
-    (0..n)
-        .map(|i| {
-            let k = i as f32 + seed;
-            [k, -k * 0.5, k * 1e-3, (k * 0.37).fract()]
-        })
-        .collect()
 }
 
 /// The `POINTS` count in the header of a PCD file.
