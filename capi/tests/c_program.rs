@@ -28,13 +28,12 @@ fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-/// target/release, where cargo put liblidarpose.a (this test binary is in its deps/).
-fn artifact_dir() -> PathBuf {
+/// The static library built with this test binary. `cargo test` compiles it into
+/// target/<profile>/deps/ (beside this binary) and leaves the copy in target/<profile>/ to
+/// `cargo build`, so a clean clone has only the one in deps/, which is also the current one.
+fn static_library() -> PathBuf {
     let exe = std::env::current_exe().expect("test binary path");
-    exe.parent()
-        .and_then(Path::parent)
-        .expect("target/<profile>")
-        .to_path_buf()
+    exe.parent().expect("target/<profile>/deps").join("liblidarpose.a")
 }
 
 /// The fixture: FRAMES scans of the first lunar test-split descent in the KITTI layout, and
@@ -84,10 +83,10 @@ fn write_fixture(dir: &Path) {
 }
 
 fn build_c_program(out: &Path) {
-    let lib = artifact_dir().join("liblidarpose.a");
+    let lib = static_library();
     assert!(
         lib.exists(),
-        "{} missing: cargo builds it with this crate",
+        "{} missing: cargo test builds it with this crate (crate-type staticlib)",
         lib.display()
     );
     let status = Command::new("gcc")
