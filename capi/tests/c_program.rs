@@ -33,7 +33,9 @@ fn root() -> PathBuf {
 /// `cargo build`, so a clean clone has only the one in deps/, which is also the current one.
 fn static_library() -> PathBuf {
     let exe = std::env::current_exe().expect("test binary path");
-    exe.parent().expect("target/<profile>/deps").join("liblidarpose.a")
+    exe.parent()
+        .expect("target/<profile>/deps")
+        .join("liblidarpose.a")
 }
 
 /// The fixture: FRAMES scans of the first lunar test-split descent in the KITTI layout, and

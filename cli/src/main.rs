@@ -9,13 +9,13 @@
 mod demo;
 mod replay;
 
-use clap::{Args, Parser, Subcommand, ValueEnum};
-use indicatif::{ProgressBar, ProgressStyle};
+use clap::{Args, Parser, Subcommand};
 use lidarpose_core::{Normalization, ProjectionConfig};
 use lidarpose_std::sim::dataset::{self, DatasetConfig};
 use lidarpose_std::sim::sequence::{run_sequence, SequenceOutputs};
 use lidarpose_std::sim::terrain::{load_heightmap, HeightmapScale};
 use lidarpose_std::sim::{render, Scenario, Surface, Terrain};
+use lidarpose_verify::args::ScenarioArg;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -53,23 +53,6 @@ enum Command {
         #[arg(long, default_value = "out/pictures")]
         out: PathBuf,
     },
-}
-
-#[derive(Copy, Clone, ValueEnum)]
-enum ScenarioArg {
-    /// Powered lunar descent with the flash LiDAR.
-    LunarDescent,
-    /// Drone over the lunar mock-up with the VLP-16.
-    DroneMockup,
-}
-
-impl From<ScenarioArg> for Scenario {
-    fn from(s: ScenarioArg) -> Self {
-        match s {
-            ScenarioArg::LunarDescent => Scenario::LunarDescent,
-            ScenarioArg::DroneMockup => Scenario::DroneMockup,
-        }
-    }
 }
 
 #[derive(Args)]
@@ -196,16 +179,7 @@ impl ProjectionArgs {
     }
 }
 
-fn bar(len: u64, what: &str) -> ProgressBar {
-    let bar = ProgressBar::new(len);
-    let style = ProgressStyle::with_template(&format!(
-        "{what} {{bar:40}} {{pos}}/{{len}} [{{elapsed_precise}} < {{eta}}]"
-    ));
-    if let Ok(style) = style {
-        bar.set_style(style);
-    }
-    bar
-}
+pub(crate) use lidarpose_verify::args::progress_bar as bar;
 
 /// A single-level terrain from a heightmap, centred on the landing site.
 fn real_terrain(path: &std::path::Path, mpp: f64, vscale: f64) -> Result<Terrain, String> {

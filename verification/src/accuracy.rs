@@ -123,6 +123,20 @@ fn wrap_deg(d: f64) -> f64 {
     (d + 180.0).rem_euclid(360.0) - 180.0
 }
 
+/// The per-frame roll, pitch, yaw errors of Table 7, degrees: for each k ≥ 1, the RPY of
+/// the estimate's relative rotation from k−1 to k minus the ground truth's, wrapped to ±180°.
+/// The trajectories must be associated (the shorter length is used).
+pub fn rpy_errors_deg(est: &Trajectory, gt: &Trajectory) -> Vec<[f64; 3]> {
+    let n = est.len().min(gt.len());
+    (1..n)
+        .map(|k| {
+            let e = relative_rpy(&est.poses[k - 1], &est.poses[k]);
+            let g = relative_rpy(&gt.poses[k - 1], &gt.poses[k]);
+            [0, 1, 2].map(|i| wrap_deg((e[i] - g[i]).to_degrees()))
+        })
+        .collect()
+}
+
 /// The metrics of `est` against `gt`, which must be associated already (same length, the
 /// same frames). `None` when fewer than two poses are given.
 pub fn accuracy(est: &Trajectory, gt: &Trajectory) -> Option<Accuracy> {
@@ -138,13 +152,7 @@ pub fn accuracy(est: &Trajectory, gt: &Trajectory) -> Option<Accuracy> {
         .zip(&gt.poses)
         .map(|(e, g)| (e.translation.vector - g.translation.vector).norm_squared())
         .sum();
-    let errs: Vec<[f64; 3]> = (1..n)
-        .map(|k| {
-            let e = relative_rpy(&est.poses[k - 1], &est.poses[k]);
-            let g = relative_rpy(&gt.poses[k - 1], &gt.poses[k]);
-            [0, 1, 2].map(|i| wrap_deg((e[i] - g[i]).to_degrees()))
-        })
-        .collect();
+    let errs = rpy_errors_deg(est, gt);
     let m = errs.len() as f64;
     let mae = [0, 1, 2].map(|i| errs.iter().map(|e| e[i].abs()).sum::<f64>() / m);
     let mean = [0, 1, 2].map(|i| errs.iter().map(|e| e[i]).sum::<f64>() / m);

@@ -87,11 +87,7 @@ impl ModelReport {
 }
 
 fn engine_config(scenario: &str) -> Option<EngineConfig> {
-    match scenario {
-        "lunar-descent" => Some(EngineConfig::flash_lunar()),
-        "drone-mockup" => Some(EngineConfig::vlp16_drone()),
-        _ => None,
-    }
+    lidarpose_std::sim::dataset::scenario_named(scenario).map(crate::run::engine_config)
 }
 
 fn frame<'a>(a: &'a Array, k: usize, model: &str, name: &str) -> Result<&'a [f32], GoldenError> {
@@ -130,6 +126,18 @@ pub fn check_model(
     manifest: &Manifest,
     name: &str,
 ) -> Result<ModelReport, GoldenError> {
+    check_model_file(&models.join(name), &models.join("golden"), manifest, name)
+}
+
+/// Runs the model file `model` against the goldens of the manifest's entry `name` in
+/// `golden` (no digest check: [`check_all`] does that first), so that a model changed on
+/// purpose can be shown to fail.
+pub fn check_model_file(
+    model: &Path,
+    golden: &Path,
+    manifest: &Manifest,
+    name: &str,
+) -> Result<ModelReport, GoldenError> {
     let shape_err = |reason: String| GoldenError::Shape {
         model: name.to_string(),
         reason,
@@ -144,18 +152,17 @@ pub fn check_model(
         .ok_or_else(|| shape_err(format!("unknown input set {}", entry.inputs)))?;
     let cfg = engine_config(&set.scenario)
         .ok_or_else(|| shape_err(format!("unknown scenario {}", set.scenario)))?;
-    let mut engine =
-        Engine::from_path(models.join(name), cfg).map_err(|source| GoldenError::Init {
-            model: name.to_string(),
-            source,
-        })?;
+    let mut engine = Engine::from_path(model, cfg).map_err(|source| GoldenError::Init {
+        model: name.to_string(),
+        source,
+    })?;
     if engine.model_info().recurrent.is_some() != entry.stateful {
         return Err(shape_err(
             "the manifest and the model disagree on the LSTM state".into(),
         ));
     }
-    let images = read_npz(&models.join("golden").join(&set.file), "image")?;
-    let out_path = models.join("golden").join(&entry.outputs);
+    let images = read_npz(&golden.join(&set.file), "image")?;
+    let out_path = golden.join(&entry.outputs);
     let pose = read_npz(&out_path, "pose")?;
     let states = if entry.stateful {
         let r = |n: &str| read_npz(&out_path, n);

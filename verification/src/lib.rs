@@ -11,8 +11,15 @@
 
 pub mod accuracy;
 pub mod ape;
+pub mod args;
+pub mod campaign;
 pub mod golden;
+pub mod metrics;
 pub mod plot;
+pub mod report;
+pub mod run;
+pub mod segments;
 pub mod shipped;
+pub mod timing;
 
 pub use lidarpose_std as std_adapters;

@@ -1,0 +1,284 @@
+//! Monte Carlo campaigns: many simulated descents, each on a terrain no dataset of the shipped
+//! models used, run in parallel (rayon), every row of [`crate::run::shipped_rows`] on the same
+//! scans. Runs are independent and identified by their seed alone (run `i` of a campaign with
+//! seed `K` flies terrain [`CAMPAIGN_TERRAIN_BASE`]` + K + i`), so a campaign can be split into
+//! shards (`--seed`, `--runs`) over many machines and the shards' JSON concatenated.
+
+use crate::metrics::Metrics;
+use crate::run::{load_rows, run_descent, DescentSpec, RowSpec, RunError};
+use lidarpose_std::sim::Scenario;
+use rayon::prelude::*;
+use std::path::Path;
+
+/// Campaign terrains start here. The shipped models' dataset (master seed 0) used terrain
+/// seeds below 2,000 (lunar `t`, drone `1000 + t`); a dataset with master seed `m` uses
+/// `10,000 m` to `10,000 m + 1,999`, so campaigns never meet a training terrain of any
+/// dataset with a master seed below 100.
+pub const CAMPAIGN_TERRAIN_BASE: u64 = 1_000_000;
+
+/// The descent of run `i` of a campaign with seed `seed`.
+pub fn campaign_descent(scenario: Scenario, seed: u64, i: u64) -> DescentSpec {
+    let terrain_seed = CAMPAIGN_TERRAIN_BASE + seed + i;
+    DescentSpec {
+        scenario,
+        terrain_seed,
+        trajectory_seed: terrain_seed * 100,
+    }
+}
+
+/// One run's figures per row.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct RunRecord {
+    /// The descent.
+    #[serde(flatten)]
+    pub spec: DescentSpec,
+    /// Scans in the descent.
+    pub scans: usize,
+    /// One entry per row.
+    pub rows: Vec<RowRecord>,
+}
+
+/// One row of one run.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct RowRecord {
+    /// The row's label.
+    pub label: &'static str,
+    /// Its metrics (`None`: too few poses).
+    pub metrics: Option<Metrics>,
+    /// Scans refused.
+    pub refused: usize,
+    /// Estimates flagged untrusted by the health word.
+    pub untrusted: usize,
+    /// Median step latency over the run, ms (measured while the other runs share the cores).
+    pub latency_p50_ms: f64,
+}
+
+/// Runs `specs` in parallel, each worker with its own engines. `done` is called after each
+/// run (for a progress bar). Results come back in the order of `specs`.
+pub fn run_all(
+    models: &Path,
+    scenario: Scenario,
+    rows: &[RowSpec],
+    specs: &[DescentSpec],
+    done: &(dyn Fn() + Sync),
+) -> Result<Vec<crate::run::DescentRun>, RunError> {
+    // Fail on a bad model before the pool starts.
+    drop(load_rows(models, scenario, rows)?);
+    specs
+        .par_iter()
+        .map_init(
+            || load_rows(models, scenario, rows).map_err(|e| e.to_string()),
+            |engines, spec| {
+                let engines = engines.as_mut().map_err(|e| RunError::Worker(e.clone()))?;
+                let run = run_descent(*spec, engines);
+                done();
+                run
+            },
+        )
+        .collect()
+}
+
+/// The record of a finished run.
+pub fn record(run: &crate::run::DescentRun) -> RunRecord {
+    RunRecord {
+        spec: run.spec,
+        scans: run.gt.len(),
+        rows: run
+            .rows
+            .iter()
+            .zip(run.metrics())
+            .map(|(r, (label, m))| RowRecord {
+                label,
+                metrics: m,
+                refused: r.refused,
+                untrusted: r.untrusted,
+                latency_p50_ms: percentile(&r.latency_ms, 0.5),
+            })
+            .collect(),
+    }
+}
+
+/// The `p` quantile (0..1) by linear interpolation between order statistics (numpy's
+/// default); NaN for no values.
+pub fn percentile(values: &[f64], p: f64) -> f64 {
+    let mut v: Vec<f64> = values.iter().copied().filter(|x| !x.is_nan()).collect();
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let pos = p.clamp(0.0, 1.0) * (v.len() - 1) as f64;
+    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
+    v[lo] + (v[hi] - v[lo]) * (pos - lo as f64)
+}
+
+/// The distribution of one metric of one row over the runs.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Distribution {
+    /// Runs with a value.
+    pub runs: usize,
+    /// Mean.
+    pub mean: f64,
+    /// Median.
+    pub median: f64,
+    /// 95th percentile.
+    pub p95: f64,
+    /// The largest (worst) value.
+    pub worst: f64,
+    /// The terrain seed of the worst run (rerun it alone with `--seed` = this − base, `--runs 1`).
+    pub worst_terrain_seed: u64,
+}
+
+/// The distribution of `value` over `records` for the row `label`.
+pub fn distribution(
+    records: &[RunRecord],
+    label: &str,
+    value: impl Fn(&Metrics) -> Option<f64>,
+) -> Option<Distribution> {
+    let pairs: Vec<(f64, u64)> = records
+        .iter()
+        .filter_map(|r| {
+            let row = r.rows.iter().find(|x| x.label == label)?;
+            let v = value(row.metrics.as_ref()?)?;
+            v.is_finite().then_some((v, r.spec.terrain_seed))
+        })
+        .collect();
+    let values: Vec<f64> = pairs.iter().map(|p| p.0).collect();
+    let (worst, seed) = pairs.iter().copied().max_by(|a, b| a.0.total_cmp(&b.0))?;
+    Some(Distribution {
+        runs: values.len(),
+        mean: values.iter().sum::<f64>() / values.len() as f64,
+        median: percentile(&values, 0.5),
+        p95: percentile(&values, 0.95),
+        worst,
+        worst_terrain_seed: seed,
+    })
+}
+
+/// One figure read from a run's metrics (`None` where it does not apply).
+pub type Figure = fn(&Metrics) -> Option<f64>;
+
+/// The metrics a campaign summarizes, by name.
+pub const SUMMARIZED: [(&str, Figure); 8] = [
+    ("t_error_pct", |m| Some(m.paper.t_error_pct)),
+    ("e_t_m", |m| Some(m.paper.e_t_m)),
+    ("e_t_se3_m", |m| Some(m.e_t_se3_m)),
+    ("rpe_1frame_m", |m| Some(m.rpe_1frame_m)),
+    ("kitti_translation_pct", |m| {
+        m.segments.as_ref().map(|s| s.translation_pct)
+    }),
+    ("roll_mae_deg", |m| Some(m.paper.rpy_mae_deg[0])),
+    ("pitch_mae_deg", |m| Some(m.paper.rpy_mae_deg[1])),
+    ("yaw_mae_deg", |m| Some(m.paper.rpy_mae_deg[2])),
+];
+
+/// A stated requirement on a campaign.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Requirement {
+    /// What is required, in words.
+    pub text: String,
+    /// The measured figure.
+    pub measured: f64,
+    /// The limit.
+    pub limit: f64,
+    /// Whether it holds.
+    pub pass: bool,
+}
+
+/// The T_error limit for the network alone (issue #4's bar: 5 % lunar; the paper's 2.8 %
+/// on the drone).
+pub fn t_error_limit_pct(scenario: Scenario) -> f64 {
+    match scenario {
+        Scenario::LunarDescent => 5.0,
+        Scenario::DroneMockup => 2.8,
+    }
+}
+
+/// The requirements: the CNN-LSTM's median T_error within the scenario's limit, its 95th
+/// percentile within twice it, the CNN-LSTM's median below the CNN-only's, and no scan
+/// refused by any row.
+pub fn requirements(scenario: Scenario, records: &[RunRecord]) -> Vec<Requirement> {
+    let limit = t_error_limit_pct(scenario);
+    let t = |label: &str| distribution(records, label, |m| Some(m.paper.t_error_pct));
+    let mut out = Vec::new();
+    if let Some(lstm) = t("CNN-LSTM") {
+        out.push(Requirement {
+            text: format!("CNN-LSTM median T_error ≤ {limit} %"),
+            measured: lstm.median,
+            limit,
+            pass: lstm.median <= limit,
+        });
+        out.push(Requirement {
+            text: format!("CNN-LSTM 95th-percentile T_error ≤ {} %", 2.0 * limit),
+            measured: lstm.p95,
+            limit: 2.0 * limit,
+            pass: lstm.p95 <= 2.0 * limit,
+        });
+        if let Some(cnn) = t("CNN-only") {
+            out.push(Requirement {
+                text: "CNN-LSTM median T_error below the CNN-only's (%)".into(),
+                measured: lstm.median,
+                limit: cnn.median,
+                pass: lstm.median < cnn.median,
+            });
+        }
+    }
+    let refused: usize = records
+        .iter()
+        .flat_map(|r| r.rows.iter().map(|x| x.refused))
+        .sum();
+    out.push(Requirement {
+        text: "scans refused, all rows and runs".into(),
+        measured: refused as f64,
+        limit: 0.0,
+        pass: refused == 0,
+    });
+    out
+}
+
+/// One row's distributions over a set of runs.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct RowSummary {
+    /// The row's label.
+    pub label: &'static str,
+    /// The distribution of each metric of [`SUMMARIZED`], by name.
+    pub metrics: std::collections::BTreeMap<&'static str, Distribution>,
+    /// The mean over runs of each axis's per-frame error std (Table 7), degrees.
+    pub rpy_std_deg: [f64; 3],
+    /// The mean over runs of KITTI's rotation segment error, degrees per metre.
+    pub kitti_rotation_deg_per_m: f64,
+    /// Scans refused, all runs.
+    pub refused: usize,
+    /// Estimates flagged untrusted, all runs.
+    pub untrusted: usize,
+}
+
+/// The summary of each row over `records`.
+pub fn summarize(records: &[RunRecord], labels: &[&'static str]) -> Vec<RowSummary> {
+    labels
+        .iter()
+        .map(|&label| {
+            let rows: Vec<&RowRecord> = records
+                .iter()
+                .filter_map(|r| r.rows.iter().find(|x| x.label == label))
+                .collect();
+            let ms: Vec<&Metrics> = rows.iter().filter_map(|r| r.metrics.as_ref()).collect();
+            let mean = |f: &dyn Fn(&Metrics) -> Option<f64>| -> f64 {
+                let v: Vec<f64> = ms.iter().filter_map(|m| f(m)).collect();
+                v.iter().sum::<f64>() / v.len() as f64
+            };
+            RowSummary {
+                label,
+                metrics: SUMMARIZED
+                    .iter()
+                    .filter_map(|(name, f)| Some((*name, distribution(records, label, f)?)))
+                    .collect(),
+                rpy_std_deg: [0, 1, 2].map(|i| mean(&|m| Some(m.paper.rpy_std_deg[i]))),
+                kitti_rotation_deg_per_m: mean(&|m| {
+                    m.segments.as_ref().map(|s| s.rotation_deg_per_m)
+                }),
+                refused: rows.iter().map(|r| r.refused).sum(),
+                untrusted: rows.iter().map(|r| r.untrusted).sum(),
+            }
+        })
+        .collect()
+}
