@@ -70,6 +70,32 @@
 // installs it (the C library always does).
 #define LIDARPOSE_HEALTH_ARENA_OFF (1 << 5)
 
+// The refinement ran and its pose was applied (its integrity figures held).
+#define HEALTH_REFINED (1 << 6)
+
+// The refinement found the geometry degenerate ([`Health::refine_min_eigenvalue`] under
+// the refinement's `min_eigenvalue`): flat or self-similar terrain leaves some
+// motion unobservable. The network's pose stands, unrefined.
+#define HEALTH_DEGENERATE (1 << 7)
+
+// The refined pose differs from the network's by more than [`HEALTH_DISAGREEMENT_DEG`] in
+// rotation or [`HEALTH_DISAGREEMENT_FRACTION`] · |T| + [`HEALTH_DISAGREEMENT_M`] in
+// translation: one of the two is wrong.
+#define HEALTH_NETWORK_DISAGREES (1 << 8)
+
+// The final rotation differs from the caller's rotation prior by more than
+// [`HEALTH_DISAGREEMENT_DEG`].
+#define HEALTH_PRIOR_DISAGREES (1 << 9)
+
+// Rotation disagreement limit, degrees (about 5× the network's per-frame error).
+#define HEALTH_DISAGREEMENT_DEG 1.0
+
+// Translation disagreement limit, fraction of the frame's translation.
+#define HEALTH_DISAGREEMENT_FRACTION 0.5
+
+// Translation disagreement floor, metres.
+#define HEALTH_DISAGREEMENT_M 0.05
+
 // The orthonormality residual above which [`HEALTH_ROTATION_RESIDUAL`] is raised (about
 // 3° of shear in the raw rotation block).
 #define LIDARPOSE_HEALTH_RESIDUAL_LIMIT 0.1
@@ -78,7 +104,7 @@
 #define LIDARPOSE_HEALTH_MIN_USED_FRACTION 0.25
 
 // Flags that mean "do not trust this estimate without another source".
-#define LIDARPOSE_HEALTH_UNTRUSTED ((LIDARPOSE_HEALTH_FRAME_GAP | LIDARPOSE_HEALTH_ROTATION_RESIDUAL) | LIDARPOSE_HEALTH_FEW_POINTS)
+#define LIDARPOSE_HEALTH_UNTRUSTED (((((LIDARPOSE_HEALTH_FRAME_GAP | LIDARPOSE_HEALTH_ROTATION_RESIDUAL) | LIDARPOSE_HEALTH_FEW_POINTS) | HEALTH_DEGENERATE) | HEALTH_NETWORK_DISAGREES) | HEALTH_PRIOR_DISAGREES)
 
 // Status of every call. The numbers are the core's `Error` codes; 0 is success. A code is
 // never reused for another meaning.
@@ -189,6 +215,22 @@ typedef struct lidarpose_health {
   uint64_t frames;
   // Bytes in use in the frame arena at its peak so far (0 when it is not installed).
   uint64_t arena_high_water;
+  // The refinement: 0 applied; else why not, 1 + `lidarpose_core::refine::Fallback`
+  // (1 no older scan or off, 2 no valid point, 3 too few inliers, 4 singular, 5
+  // degenerate). 0 with refinement off too: see [`HEALTH_REFINED`].
+  uint32_t refine_status;
+  // The refinement's final robust residual: root of the Huber-weighted mean squared
+  // point-to-plane distance, metres.
+  float refine_residual_m;
+  // Sampled points of the newer scan matched in the older one, fraction.
+  float refine_inlier_fraction;
+  // The smallest eigenvalue of the normalized Gauss–Newton Hessian (0–1; near 0:
+  // degenerate).
+  float refine_min_eigenvalue;
+  // Rotation between the network's and the refined pose, degrees (0 when not applied).
+  float refine_correction_deg;
+  // Translation between the network's and the refined pose, metres (0 when not applied).
+  float refine_correction_m;
 } lidarpose_health;
 
 // One estimate. All frames as in `lidarpose-core`'s `pose` module.

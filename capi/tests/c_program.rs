@@ -22,7 +22,9 @@ use std::process::Command;
 const FRAMES: usize = 8;
 const VALGRIND_FRAMES: usize = 4;
 // Natively the C library and the Rust engine are the same code on the same CPU: bit-equal
-// poses. Under valgrind tract's SIMD kernels differ (see tests/c/main.c): 1e-4.
+// poses. Under valgrind tract's SIMD kernels differ (see tests/c/main.c) by about 1e-5 in the
+// network's output, and the refinement's fixed six iterations, seeded there, end up to about
+// 1e-4 m apart on frames that move 15 m: 1e-3 m.
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -159,7 +161,7 @@ fn c_program_matches_the_rust_engine_and_refuses_bad_input() {
             "--show-leak-kinds=definite,possible",
         ])
         .arg(&exe)
-        .args(args(VALGRIND_FRAMES, "1e-4")));
+        .args(args(VALGRIND_FRAMES, "1e-3")));
     let summary: Vec<&str> = text
         .lines()
         .filter(|l| l.contains("ERROR SUMMARY") || l.contains("lost:") || l.contains("reachable:"))

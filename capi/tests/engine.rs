@@ -5,6 +5,7 @@
 extern crate lidarpose;
 
 use lidarpose_core::health::{HEALTH_ARENA_OFF, HEALTH_FRAME_GAP, HEALTH_RESET};
+use lidarpose_core::refine::{grid::SensorGrid, RefineConfig};
 use lidarpose_core::{Engine, EngineConfig, Error, Normalization, ProjectionConfig};
 use lidarpose_std::sim::{Descent, Scenario};
 use nalgebra::{Rotation3, Vector3};
@@ -185,7 +186,12 @@ fn reset_starts_a_new_sequence_and_a_gap_is_flagged() {
 
 #[test]
 fn the_extrinsic_is_applied_to_the_points_and_undone_on_the_output() {
-    let plain_cfg = EngineConfig::flash_lunar();
+    // The network's side of the extrinsic; the refinement is off, since its sensor grid
+    // describes the input's native frame and these inputs are rotated out of it.
+    let plain_cfg = EngineConfig {
+        refine: RefineConfig::off(SensorGrid::flash_128()),
+        ..EngineConfig::flash_lunar()
+    };
     // E maps the input frame onto the model's; feed E⁻¹ p so the model sees p again.
     let e = Rotation3::from_axis_angle(&Vector3::x_axis(), std::f32::consts::FRAC_PI_2);
     let mounted_cfg = EngineConfig {

@@ -64,6 +64,7 @@ pub mod error;
 pub mod health;
 pub mod pose;
 pub mod projection;
+pub mod refine;
 pub mod so3;
 
 #[cfg(feature = "tract")]

@@ -49,6 +49,8 @@ pub struct RowRecord {
     pub refused: usize,
     /// Estimates flagged untrusted by the health word.
     pub untrusted: usize,
+    /// Estimates whose refinement was applied.
+    pub refined: usize,
     /// Median step latency over the run, ms (measured while the other runs share the cores).
     pub latency_p50_ms: f64,
 }
@@ -92,6 +94,7 @@ pub fn record(run: &crate::run::DescentRun) -> RunRecord {
                 metrics: m,
                 refused: r.refused,
                 untrusted: r.untrusted,
+                refined: r.refined,
                 latency_p50_ms: percentile(&r.latency_ms, 0.5),
             })
             .collect(),

@@ -8,7 +8,7 @@ use crate::campaign::{
     record, requirements, run_all, summarize, Requirement, RowSummary, RunRecord,
 };
 use crate::plot::{angle_errors_png, trajectories_png};
-use crate::run::{load_rows, split_descents, DescentSpec, RowSpec, RunError};
+use crate::run::{load_rows, split_descents, DescentSpec, Estimator, RowSpec, RunError};
 use crate::timing::{run_frames, timing_scans, wall_report, WallReport};
 use lidarpose_std::sim::dataset::Split;
 use lidarpose_std::sim::Scenario;
@@ -54,16 +54,18 @@ pub enum ReportError {
     Io(String),
 }
 
-/// Runs every shipped row of `scenario` over its test split (in parallel), times each row
-/// serially, and draws the first descent's plots into `out`.
+/// Runs every row of `scenario` over a split of the shipped models' dataset (in parallel;
+/// the test split for what is reported, the validation split for choosing settings), times
+/// each engine row serially, and draws the first descent's plots into `out`.
 pub fn scenario_report(
     models: &Path,
     scenario: Scenario,
     rows: &[RowSpec],
+    split: Split,
     out: &Path,
     done: &(dyn Fn() + Sync),
 ) -> Result<ScenarioReport, ReportError> {
-    let specs = split_descents(scenario, Split::Test);
+    let specs = split_descents(scenario, split);
     let runs = run_all(models, scenario, rows, &specs, done)?;
     let records: Vec<RunRecord> = runs.iter().map(record).collect();
     let labels: Vec<&'static str> = rows.iter().map(|r| r.label).collect();
@@ -73,10 +75,11 @@ pub fn scenario_report(
             first.rows.iter().map(|r| (r.label, &r.est)).collect();
         let name = format!("{}_trajectory.png", scenario.name());
         let what = format!(
-            "{} terrain {} trajectory {} (test split)",
+            "{} terrain {} trajectory {} ({} split)",
             scenario.name(),
             first.spec.terrain_seed,
-            first.spec.trajectory_seed
+            first.spec.trajectory_seed,
+            split.name()
         );
         trajectories_png(
             &out.join(&name),
@@ -96,14 +99,17 @@ pub fn scenario_report(
     }
     let scans = timing_scans(scenario, TIMING_FRAMES)?;
     let mut timing = Vec::new();
-    for (row, mut engine) in load_rows(models, scenario, rows)? {
-        let period = engine.config().frame_period_ns;
-        let steps = run_frames(&mut engine, &scans, period)?;
-        timing.push((row.label, wall_report(&steps, f64::INFINITY)));
+    for (row, estimator) in load_rows(models, scenario, rows)? {
+        // The engine's rows (the geometric baseline is not a flight configuration).
+        if let Estimator::Engine(mut engine) = estimator {
+            let period = engine.config().frame_period_ns;
+            let steps = run_frames(&mut engine, &scans, period)?;
+            timing.push((row.label, wall_report(&steps, f64::INFINITY)));
+        }
     }
     Ok(ScenarioReport {
         scenario: scenario.name(),
-        split: "test",
+        split: split.name(),
         descents: specs,
         rows: summarize(&records, &labels),
         timing,
@@ -163,16 +169,16 @@ pub fn markdown(reports: &[ScenarioReport], command: &str, machine: &str) -> Str
     let _ = writeln!(s, "\n## Table 6: time per frame\n");
     let _ = writeln!(
         s,
-        "One engine step (projection + network + so3), serial, {TIMING_FRAMES} frames of the \
+        "One engine step (projection + network + so3 + refinement where on), serial, {TIMING_FRAMES} frames of the \
          first test descent after its reset frame, wall time, ms.\n"
     );
-    let _ = writeln!(s, "| scenario | model | min | p50 | p99 | max | p99/p50 | of which projection p50 | inference p50 | so3 p50 |");
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(s, "| scenario | model | min | p50 | p99 | max | p99/p50 | of which projection p50 | inference p50 | so3 p50 | refinement p50 |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|");
     for r in reports {
         for (label, t) in &r.timing {
             let _ = writeln!(
                 s,
-                "| {} | {label} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.3} | {:.2} | {:.4} |",
+                "| {} | {label} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.3} | {:.2} | {:.4} | {:.3} |",
                 r.scenario,
                 t.total.min,
                 t.total.p50,
@@ -181,7 +187,8 @@ pub fn markdown(reports: &[ScenarioReport], command: &str, machine: &str) -> Str
                 t.total.p99_over_p50,
                 t.projection.p50,
                 t.inference.p50,
-                t.so3.p50
+                t.so3.p50,
+                t.refine.p50
             );
         }
     }

@@ -5,8 +5,10 @@
 use crate::accuracy::Trajectory;
 use crate::metrics::{metrics, Metrics};
 use lidarpose_core::engine::StageTimes;
-use lidarpose_core::health::HEALTH_UNTRUSTED;
-use lidarpose_core::{Engine, EngineConfig, InitError};
+use lidarpose_core::health::{HEALTH_REFINED, HEALTH_UNTRUSTED};
+use lidarpose_core::pose::PoseAccumulator;
+use lidarpose_core::refine::{RefineConfig, Refiner};
+use lidarpose_core::{Engine, EngineConfig, Error, InitError, RelativePose};
 use lidarpose_std::sim::dataset::{DatasetConfig, Split};
 use lidarpose_std::sim::{Descent, Scenario};
 use std::path::Path;
@@ -53,7 +55,7 @@ pub fn split_descents(scenario: Scenario, split: Split) -> Vec<DescentSpec> {
         .collect()
 }
 
-/// The engine configuration of each scenario's sensor.
+/// The engine configuration of each scenario's sensor (refinement on, as shipped).
 pub fn engine_config(scenario: Scenario) -> EngineConfig {
     match scenario {
         Scenario::LunarDescent => EngineConfig::flash_lunar(),
@@ -61,13 +63,30 @@ pub fn engine_config(scenario: Scenario) -> EngineConfig {
     }
 }
 
+/// How a row estimates.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub enum RowKind {
+    /// The engine on the row's model, refinement as given (`None`: off).
+    Network(Option<RefineConfig>),
+    /// Refinement alone, seeded by the previous frame's estimate (constant velocity; the
+    /// identity on the first pair): the classical frame-to-frame baseline, no network.
+    Geometric(RefineConfig),
+}
+
 /// One estimator of the tables: its label and how it is built.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct RowSpec {
-    /// The label in the tables ("CNN-only", "CNN-LSTM").
+    /// The label in the tables ("CNN-only", "CNN-LSTM", ...).
     pub label: &'static str,
-    /// The model file under models/.
+    /// The model file under models/ (also loaded, unused, by a geometric row).
     pub model: &'static str,
+    /// How it estimates.
+    pub kind: RowKind,
+}
+
+/// The shipped refinement settings of a scenario's sensor: those of its engine preset.
+pub fn refine_config(scenario: Scenario) -> RefineConfig {
+    engine_config(scenario).refine
 }
 
 /// The shipped flight model (CNN-LSTM) of a scenario.
@@ -78,20 +97,39 @@ pub fn flight_model(scenario: Scenario) -> &'static str {
     }
 }
 
-/// The shipped estimators of a scenario, in the order of the paper's Table 5.
+/// The CNN-only model of a scenario.
+pub fn cnn_only_model(scenario: Scenario) -> &'static str {
+    match scenario {
+        Scenario::LunarDescent => "cnn_only.onnx",
+        Scenario::DroneMockup => "cnn_only_drone.onnx",
+    }
+}
+
+/// The rows of the paper's Table 5 (CNN-only, CNN-LSTM) and of the refinement issue
+/// (CNN-LSTM + refinement; refinement alone from constant velocity).
 pub fn shipped_rows(scenario: Scenario) -> Vec<RowSpec> {
-    let (cnn, lstm) = match scenario {
-        Scenario::LunarDescent => ("cnn_only.onnx", flight_model(scenario)),
-        Scenario::DroneMockup => ("cnn_only_drone.onnx", flight_model(scenario)),
-    };
+    let refine = refine_config(scenario);
+    let lstm = flight_model(scenario);
     vec![
         RowSpec {
             label: "CNN-only",
-            model: cnn,
+            model: cnn_only_model(scenario),
+            kind: RowKind::Network(None),
         },
         RowSpec {
             label: "CNN-LSTM",
             model: lstm,
+            kind: RowKind::Network(None),
+        },
+        RowSpec {
+            label: "CNN-LSTM + refinement",
+            model: lstm,
+            kind: RowKind::Network(Some(refine)),
+        },
+        RowSpec {
+            label: "refinement (constant velocity)",
+            model: lstm,
+            kind: RowKind::Geometric(refine),
         },
     ]
 }
@@ -120,20 +158,108 @@ pub enum RunError {
     },
 }
 
-/// The engines of a scenario's rows, loaded from `models`.
+/// A row's estimator.
+pub enum Estimator {
+    /// The engine.
+    Engine(Box<Engine>),
+    /// Frame-to-frame refinement alone.
+    Geometric {
+        /// The refiner.
+        refiner: Box<Refiner<Vec<f32>>>,
+        /// W_T_L.
+        accumulator: PoseAccumulator,
+        /// The last estimate (the next seed).
+        last: RelativePose,
+        /// Scans seen since reset.
+        frames: u64,
+    },
+}
+
+/// One step's output: the pose, the stage times (engine only) and the health flags.
+pub type StepOutput = (nalgebra::Isometry3<f64>, Option<StageTimes>, u32);
+
+impl Estimator {
+    /// Forgets the sequence.
+    pub fn reset(&mut self) {
+        match self {
+            Estimator::Engine(e) => e.reset(),
+            Estimator::Geometric {
+                refiner,
+                accumulator,
+                last,
+                frames,
+            } => {
+                refiner.reset();
+                accumulator.reset();
+                *last = RelativePose::identity();
+                *frames = 0;
+            }
+        }
+    }
+
+    /// One scan.
+    pub fn step(&mut self, points: &[[f32; 3]], t_ns: u64) -> Result<StepOutput, Error> {
+        match self {
+            Estimator::Engine(e) => e
+                .step(points, t_ns)
+                .map(|x| (x.pose, Some(x.times), x.health.flags)),
+            Estimator::Geometric {
+                refiner,
+                accumulator,
+                last,
+                frames,
+            } => {
+                if points.is_empty() {
+                    return Err(Error::EmptyScan);
+                }
+                refiner.prepare(points);
+                if *frames > 0 {
+                    let r = refiner.refine(last);
+                    // Not applied: constant velocity carries on.
+                    *last = r.relative;
+                    accumulator.push(last);
+                }
+                refiner.commit();
+                *frames += 1;
+                Ok((accumulator.pose(), None, 0))
+            }
+        }
+    }
+}
+
+/// The estimators of a scenario's rows, loaded from `models`.
 pub fn load_rows(
     models: &Path,
     scenario: Scenario,
     rows: &[RowSpec],
-) -> Result<Vec<(RowSpec, Engine)>, RunError> {
+) -> Result<Vec<(RowSpec, Estimator)>, RunError> {
     rows.iter()
         .map(|row| {
-            Engine::from_path(models.join(row.model), engine_config(scenario))
-                .map(|e| (row.clone(), e))
-                .map_err(|source| RunError::Init {
-                    model: row.model.to_string(),
-                    source,
-                })
+            let init = |source| RunError::Init {
+                model: row.model.to_string(),
+                source,
+            };
+            let estimator = match row.kind {
+                RowKind::Network(refine) => {
+                    let mut cfg = engine_config(scenario);
+                    cfg.refine = refine.unwrap_or(RefineConfig::off(cfg.refine.sensor));
+                    Estimator::Engine(Box::new(
+                        Engine::from_path(models.join(row.model), cfg).map_err(init)?,
+                    ))
+                }
+                RowKind::Geometric(refine) => Estimator::Geometric {
+                    refiner: Box::new(Refiner::with_owned_storage(refine).map_err(|code| {
+                        init(InitError {
+                            code,
+                            detail: format!("refinement configuration {refine:?}"),
+                        })
+                    })?),
+                    accumulator: PoseAccumulator::new(),
+                    last: RelativePose::identity(),
+                    frames: 0,
+                },
+            };
+            Ok((row.clone(), estimator))
         })
         .collect()
 }
@@ -153,6 +279,8 @@ pub struct RowRun {
     pub refused: usize,
     /// Estimates whose health word carried an untrusted flag.
     pub untrusted: usize,
+    /// Estimates whose refinement was applied.
+    pub refined: usize,
 }
 
 /// Every row over one descent, with its ground truth.
@@ -179,7 +307,7 @@ impl DescentRun {
 /// Simulates the descent once and steps every engine through its scans (each reset first).
 pub fn run_descent(
     spec: DescentSpec,
-    engines: &mut [(RowSpec, Engine)],
+    engines: &mut [(RowSpec, Estimator)],
 ) -> Result<DescentRun, RunError> {
     let descent = Descent::new(spec.scenario, spec.terrain_seed, spec.trajectory_seed).ok_or(
         RunError::Terrain {
@@ -198,6 +326,7 @@ pub fn run_descent(
                 stages: Vec::new(),
                 refused: 0,
                 untrusted: 0,
+                refined: 0,
             }
         })
         .collect();
@@ -210,15 +339,18 @@ pub fn run_descent(
             let step = engine.step(&points, frame.t_ns);
             let ms = start.elapsed().as_secs_f64() * 1e3;
             match step {
-                Ok(e) => {
+                Ok((pose, times, flags)) => {
                     if frame.index > 0 {
                         run.latency_ms.push(ms);
-                        run.stages.push(e.times);
+                        run.stages.extend(times);
                     }
-                    if e.health.flags & HEALTH_UNTRUSTED != 0 {
+                    if flags & HEALTH_UNTRUSTED != 0 {
                         run.untrusted += 1;
                     }
-                    run.est.push(frame.stamp, e.pose);
+                    if flags & HEALTH_REFINED != 0 {
+                        run.refined += 1;
+                    }
+                    run.est.push(frame.stamp, pose);
                 }
                 Err(_) => run.refused += 1,
             }

@@ -1,5 +1,5 @@
 //! Timing budgets: per-frame latency of the engine, split by stage (projection, inference,
-//! so3), with a pass or fail against a budget, and an instruction-count mode under
+//! so3, refinement), with a pass or fail against a budget, and an instruction-count mode under
 //! callgrind whose figures are deterministic, so CI can gate on them where wall time on a
 //! shared machine is noise.
 //!
@@ -69,6 +69,8 @@ pub struct WallReport {
     pub inference: StageStats,
     /// so3, scaling and accumulation.
     pub so3: StageStats,
+    /// The refinement (grid and Gauss–Newton; 0 when off).
+    pub refine: StageStats,
     /// The budget, ms per frame.
     pub budget_ms: f64,
     /// Whether every frame's whole step fits the budget.
@@ -134,6 +136,7 @@ pub fn wall_report(steps: &[(f64, Estimate)], budget_ms: f64) -> WallReport {
         projection: StageStats::of(&col(&|s| ns(s.1.times.projection_ns))),
         inference: StageStats::of(&col(&|s| ns(s.1.times.inference_ns))),
         so3: StageStats::of(&col(&|s| ns(s.1.times.so3_ns))),
+        refine: StageStats::of(&col(&|s| ns(s.1.times.refine_ns))),
         budget_ms,
         pass: !total.is_empty() && total.iter().all(|&t| t <= budget_ms),
     }

@@ -10,7 +10,11 @@
 //! 4. the network (tract) on `image`, `h0`, `c0` → `pose` (eq. 3), `h1`, `c1`;
 //! 5. `so3`: R onto SO(3), t × s for range-scaled models, E undone
 //!    (`R_S = Eᵀ R_M E`, `T_S = Eᵀ T_M`);
-//! 6. accumulation (`W_T_L(k+1) = W_T_L(k) · [Rᵀ | −Rᵀ T]`, W = L(0)).
+//! 6. the optional refinement ([`crate::refine`]): point-to-plane on the full-resolution
+//!    scans in the sensor frame, seeded by the network's pose (its rotation replaced by the
+//!    caller's rotation prior when one is given), applied only when its integrity figures
+//!    hold, and reported in the health word either way;
+//! 7. accumulation (`W_T_L(k+1) = W_T_L(k) · [Rᵀ | −Rᵀ T]`, W = L(0)).
 //!
 //! A failed step returns an [`Error`] and commits nothing: the LSTM state, the accumulated
 //! pose and the last timestamp stay as they were, so the next good scan carries on (the
@@ -30,11 +34,14 @@ use tract_onnx::prelude::*;
 
 use crate::error::Error;
 use crate::health::{
-    Health, HEALTH_ARENA_OFF, HEALTH_FEW_POINTS, HEALTH_FRAME_GAP, HEALTH_MIN_USED_FRACTION,
+    Health, HEALTH_ARENA_OFF, HEALTH_DEGENERATE, HEALTH_DISAGREEMENT_DEG,
+    HEALTH_DISAGREEMENT_FRACTION, HEALTH_DISAGREEMENT_M, HEALTH_FEW_POINTS, HEALTH_FRAME_GAP,
+    HEALTH_MIN_USED_FRACTION, HEALTH_NETWORK_DISAGREES, HEALTH_PRIOR_DISAGREES, HEALTH_REFINED,
     HEALTH_RESET, HEALTH_RESIDUAL_LIMIT, HEALTH_ROTATION_RESIDUAL, HEALTH_SCALE_STEP,
 };
 use crate::pose::{PoseAccumulator, RelativePose};
 use crate::projection::{ProjectionConfig, Projector};
+use crate::refine::{angle_between_deg, grid::SensorGrid, RefineConfig, Refiner};
 use crate::so3;
 
 pub use model::{ModelInfo, TranslationScale, CONTRACT_VERSION};
@@ -80,6 +87,9 @@ pub struct EngineConfig {
     pub max_frame_gap: f32,
     /// Bytes of the frame arena reserved at init (see [`arena`]).
     pub arena_bytes: usize,
+    /// The geometric refinement ([`crate::refine`]). Its grid describes the input's own
+    /// sensor frame (the sensor's native frame, before `extrinsic`), where it runs.
+    pub refine: RefineConfig,
 }
 
 impl EngineConfig {
@@ -94,21 +104,27 @@ impl EngineConfig {
             frame_period_ns: 0,
             max_frame_gap: 1.5,
             arena_bytes: Self::DEFAULT_ARENA_BYTES,
+            refine: RefineConfig::off(SensorGrid::flash_128()),
         }
     }
 
-    /// The shipped lunar models' configuration: flash LiDAR at 2 Hz.
+    /// The shipped lunar models' configuration: flash LiDAR at 2 Hz, with the refinement
+    /// on the simulator's 128 × 128 flash grid (the settings chosen on the validation split;
+    /// see models/MODEL_CARD.md).
     pub fn flash_lunar() -> Self {
         EngineConfig {
             frame_period_ns: 500_000_000,
+            refine: RefineConfig::projective(SensorGrid::flash_128(), 6, 6),
             ..Self::new(ProjectionConfig::flash_lunar())
         }
     }
 
-    /// The shipped drone models' configuration: VLP-16 at 10 Hz.
+    /// The shipped drone models' configuration: VLP-16 at 10 Hz, with the refinement on
+    /// its 16 × 1800 ring/azimuth grid.
     pub fn vlp16_drone() -> Self {
         EngineConfig {
             frame_period_ns: 100_000_000,
+            refine: RefineConfig::projective(SensorGrid::vlp16(), 6, 6),
             ..Self::new(ProjectionConfig::vlp16_drone())
         }
     }
@@ -123,6 +139,8 @@ pub struct StageTimes {
     pub inference_ns: u64,
     /// so3, scaling and accumulation.
     pub so3_ns: u64,
+    /// The refinement: the newer scan's grid and the Gauss–Newton iterations (0 when off).
+    pub refine_ns: u64,
 }
 
 /// The result of one successful step.
@@ -152,6 +170,7 @@ pub struct Engine {
     /// `h`, `c` carried between frames (recurrent models).
     carried: Option<State>,
     projector: Projector<Vec<f32>>,
+    refiner: Refiner<Vec<f32>>,
     rotated: Vec<[f32; 3]>,
     accumulator: PoseAccumulator,
     last_t_ns: Option<u64>,
@@ -191,6 +210,12 @@ impl Engine {
         };
         let mut projector =
             Projector::with_owned_storage(p).map_err(|e| InitError::new(e, "projector storage"))?;
+        let refiner = Refiner::with_owned_storage(cfg.refine).map_err(|e| {
+            InitError::new(
+                e,
+                format!("refinement configuration out of range: {:?}", cfg.refine),
+            )
+        })?;
         // Every frame does the same work (see `Projector::set_constant_cost`).
         projector.set_constant_cost(true);
         if arena::reserve(cfg.arena_bytes).is_none() {
@@ -206,6 +231,7 @@ impl Engine {
             image_shape: [1, 1, 6 * p.plane_h, p.plane_w],
             carried,
             projector,
+            refiner,
             rotated: vec![[0.0; 3]; p.max_points],
             accumulator: PoseAccumulator::new(),
             last_t_ns: None,
@@ -255,6 +281,7 @@ impl Engine {
             }
         }
         self.projector.reset();
+        self.refiner.reset();
         self.accumulator.reset();
         self.last_t_ns = None;
         self.frames = 0;
@@ -263,10 +290,23 @@ impl Engine {
     /// Runs one scan (points `[x, y, z]` in the input's sensor frame, metres) taken at
     /// `t_ns`. See the module docs for what a failure leaves behind.
     pub fn step(&mut self, points: &[[f32; 3]], t_ns: u64) -> Result<Estimate, Error> {
+        self.step_with_prior(points, t_ns, None)
+    }
+
+    /// [`Engine::step`] with a rotation prior for this frame (for example from the IMU): R
+    /// of eq. 1 in the input's sensor frame, from the previous scan's frame into this one's.
+    /// It seeds the refinement in place of the network's rotation and is checked against
+    /// the final estimate ([`crate::health::HEALTH_PRIOR_DISAGREES`]).
+    pub fn step_with_prior(
+        &mut self,
+        points: &[[f32; 3]],
+        t_ns: u64,
+        prior: Option<&Rotation3<f32>>,
+    ) -> Result<Estimate, Error> {
         let start = Instant::now();
         let before = arena::stats();
         let scope = arena::FrameScope::enter();
-        let result = self.step_in_scope(points, t_ns, start);
+        let result = self.step_in_scope(points, t_ns, start, prior);
         drop(scope);
         let after = arena::stats();
         if after.overflows != before.overflows {
@@ -291,6 +331,7 @@ impl Engine {
         points: &[[f32; 3]],
         t_ns: u64,
         start: Instant,
+        prior: Option<&Rotation3<f32>>,
     ) -> Result<(Estimate, Option<Commit>), Error> {
         let p = self.cfg.projection;
         if points.is_empty() {
@@ -321,6 +362,10 @@ impl Engine {
         };
         let report = self.projector.push(input)?;
         let stats = report.stats;
+        let projected = Instant::now();
+        // The newer scan's grid, in the spare half: the older one stays until commit.
+        self.refiner.prepare(points);
+        let prepared = Instant::now();
         let mut health = Health {
             points_in: stats.input,
             points_used: stats.used,
@@ -340,9 +385,9 @@ impl Engine {
         if period > 0 && dt_ns as f64 > self.cfg.max_frame_gap as f64 * period as f64 {
             health.flags |= HEALTH_FRAME_GAP;
         }
-        let projected = Instant::now();
         let mut times = StageTimes {
             projection_ns: elapsed_ns(start, projected),
+            refine_ns: elapsed_ns(projected, prepared),
             ..StageTimes::default()
         };
 
@@ -372,7 +417,7 @@ impl Engine {
         }
         let (raw, state) = self.run_network(image)?;
         let inferred = Instant::now();
-        times.inference_ns = elapsed_ns(projected, inferred);
+        times.inference_ns = elapsed_ns(prepared, inferred);
 
         let [r11, r21, r31, r12, r22, r32, r13, r23, r33, ..] = raw;
         let m = Matrix3::new(r11, r12, r13, r21, r22, r23, r31, r32, r33);
@@ -392,9 +437,14 @@ impl Engine {
                 translation: e.inverse() * relative.translation,
             };
         }
+        let so3_done = Instant::now();
+        times.so3_ns = elapsed_ns(inferred, so3_done);
+        if self.refiner.enabled() {
+            relative = self.refined(relative, prior, &mut health);
+            times.refine_ns += elapsed_ns(so3_done, Instant::now());
+        }
         let mut next = self.accumulator;
         let pose = next.push(&relative);
-        times.so3_ns = elapsed_ns(inferred, Instant::now());
         let estimate = Estimate {
             relative,
             pose,
@@ -410,7 +460,54 @@ impl Engine {
         Ok((estimate, Some(commit)))
     }
 
+    /// The refinement of the network's `relative` (sensor frame), its figures written into
+    /// `health`; the refined pose when it was applied, else `relative`.
+    fn refined(
+        &self,
+        relative: RelativePose,
+        prior: Option<&Rotation3<f32>>,
+        health: &mut Health,
+    ) -> RelativePose {
+        let seed = RelativePose {
+            rotation: prior.copied().unwrap_or(relative.rotation),
+            translation: relative.translation,
+        };
+        let r = self.refiner.refine(&seed);
+        health.refine_residual_m = r.residual_m;
+        health.refine_inlier_fraction = r.inlier_fraction;
+        health.refine_min_eigenvalue = r.min_eigenvalue;
+        health.refine_status = r.fallback.map_or(0, |f| f as u32 + 1);
+        let out = if r.applied() {
+            health.flags |= HEALTH_REFINED;
+            r.relative
+        } else {
+            if r.fallback == Some(crate::refine::Fallback::Degenerate) {
+                health.flags |= HEALTH_DEGENERATE;
+            }
+            relative
+        };
+        if r.applied() {
+            let deg = angle_between_deg(&relative.rotation, &r.relative.rotation);
+            let m = (relative.translation - r.relative.translation).norm();
+            health.refine_correction_deg = deg;
+            health.refine_correction_m = m;
+            let t = r.relative.translation.norm();
+            if deg > HEALTH_DISAGREEMENT_DEG
+                || m > HEALTH_DISAGREEMENT_FRACTION * t + HEALTH_DISAGREEMENT_M
+            {
+                health.flags |= HEALTH_NETWORK_DISAGREES;
+            }
+        }
+        if let Some(p) = prior {
+            if angle_between_deg(p, &out.rotation) > HEALTH_DISAGREEMENT_DEG {
+                health.flags |= HEALTH_PRIOR_DISAGREES;
+            }
+        }
+        out
+    }
+
     fn commit(&mut self, c: Commit) {
+        self.refiner.commit();
         self.last_t_ns = Some(c.t_ns);
         self.frames = self.frames.saturating_add(1);
         if let (Some(carried), Some(state)) = (self.carried.as_mut(), c.state) {

@@ -10,12 +10,15 @@
 //!
 //! Exit status: 0 pass, 1 a check failed, 2 the check could not run.
 
+use clap::ValueEnum;
 use clap::{Args, Parser, Subcommand};
+use lidarpose_core::refine::{RefineConfig, Refinement};
 use lidarpose_core::Engine;
+use lidarpose_std::sim::dataset::Split;
 use lidarpose_std::sim::Scenario;
 use lidarpose_verify::accuracy::Trajectory;
 use lidarpose_verify::args::{progress_bar as bar, ScenarioArg};
-use lidarpose_verify::run::{engine_config, flight_model, shipped_rows};
+use lidarpose_verify::run::{engine_config, flight_model, shipped_rows, RowKind, RowSpec};
 use lidarpose_verify::{golden, metrics, report, shipped, timing};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -55,6 +58,8 @@ enum Command {
     #[command(hide = true)]
     TimingChild {
         #[arg(long)]
+        no_refine: bool,
+        #[arg(long)]
         scans: PathBuf,
         #[arg(long)]
         model: PathBuf,
@@ -82,6 +87,11 @@ enum Command {
         /// Scenarios (default: both).
         #[arg(long, value_enum)]
         scenario: Vec<ScenarioArg>,
+        /// The split: test (what is reported) or val (for choosing settings).
+        #[arg(long, value_enum, default_value = "test")]
+        split: SplitArg,
+        #[command(flatten)]
+        refine: RefineArgs,
     },
     /// A Monte Carlo of descents on terrains no dataset used, in parallel.
     Campaign {
@@ -97,7 +107,58 @@ enum Command {
         /// Output folder: campaign_<scenario>_<seed>.json and .md.
         #[arg(long, default_value = "out/campaign")]
         out: PathBuf,
+        #[command(flatten)]
+        refine: RefineArgs,
     },
+}
+
+/// A dataset split on the command line.
+#[derive(Copy, Clone, ValueEnum)]
+enum SplitArg {
+    /// Terrains never seen in training nor used for choices.
+    Test,
+    /// The validation split.
+    Val,
+}
+
+/// Overrides of the shipped refinement settings (for choosing them on the validation split).
+#[derive(Args, Clone, Copy)]
+struct RefineArgs {
+    /// Gauss–Newton iterations.
+    #[arg(long)]
+    refine_iterations: Option<u8>,
+    /// Subsampling stride over the grid cells.
+    #[arg(long)]
+    refine_stride: Option<u16>,
+    /// Huber's k, cell footprints.
+    #[arg(long)]
+    refine_huber: Option<f32>,
+    /// Match gate, cell footprints.
+    #[arg(long)]
+    refine_max_distance: Option<f32>,
+}
+
+/// The scenario's rows with the refinement overrides applied.
+fn rows(sc: Scenario, o: RefineArgs) -> Vec<RowSpec> {
+    let patch = |mut r: RefineConfig| {
+        if let Refinement::Projective { iterations, stride } = &mut r.mode {
+            *iterations = o.refine_iterations.unwrap_or(*iterations);
+            *stride = o.refine_stride.unwrap_or(*stride);
+        }
+        r.huber = o.refine_huber.unwrap_or(r.huber);
+        r.max_distance = o.refine_max_distance.unwrap_or(r.max_distance);
+        r
+    };
+    shipped_rows(sc)
+        .into_iter()
+        .map(|mut row| {
+            row.kind = match row.kind {
+                RowKind::Network(r) => RowKind::Network(r.map(patch)),
+                RowKind::Geometric(r) => RowKind::Geometric(patch(r)),
+            };
+            row
+        })
+        .collect()
 }
 
 /// Options of `timing`.
@@ -118,6 +179,9 @@ struct TimingArgs {
     /// Count instructions under callgrind instead of timing.
     #[arg(long)]
     instructions: bool,
+    /// The network alone: refinement off (default: the shipped configuration, refinement on).
+    #[arg(long)]
+    no_refine: bool,
     /// Instruction budget per frame (default: verification/budgets.json for the model).
     #[arg(long)]
     budget_instructions: Option<u64>,
@@ -186,8 +250,17 @@ fn golden_cmd(models: &Path, json: Option<PathBuf>) -> Result<(), Failure> {
     }
 }
 
-/// The instruction budget of a model from verification/budgets.json.
-fn budget_from_file(model: &Path) -> Result<u64, Failure> {
+/// The engine configuration of a scenario, refinement on (shipped) or off.
+fn config(sc: Scenario, no_refine: bool) -> lidarpose_core::EngineConfig {
+    let mut cfg = engine_config(sc);
+    if no_refine {
+        cfg.refine = RefineConfig::off(cfg.refine.sensor);
+    }
+    cfg
+}
+
+/// The instruction budget of a model (and refinement setting) from verification/budgets.json.
+fn budget_from_file(model: &Path, no_refine: bool) -> Result<u64, Failure> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("budgets.json");
     let text =
         std::fs::read_to_string(&path).map_err(|e| setup(format!("{}: {e}", path.display())))?;
@@ -197,7 +270,8 @@ fn budget_from_file(model: &Path) -> Result<u64, Failure> {
         .file_name()
         .and_then(|n| n.to_str())
         .unwrap_or_default();
-    v["instructions_per_frame"][name]["budget"]
+    let name = format!("{name}{}", if no_refine { " (no refinement)" } else { "" });
+    v["instructions_per_frame"][name.as_str()]["budget"]
         .as_u64()
         .ok_or_else(|| {
             setup(format!(
@@ -214,6 +288,7 @@ fn timing_cmd(models: &Path, args: TimingArgs) -> Result<(), Failure> {
         scenario,
         model,
         instructions,
+        no_refine,
         budget_instructions,
         json,
     } = args;
@@ -228,7 +303,7 @@ fn timing_cmd(models: &Path, args: TimingArgs) -> Result<(), Failure> {
     if instructions {
         let budget = match budget_instructions {
             Some(b) => b,
-            None => budget_from_file(&model)?,
+            None => budget_from_file(&model, no_refine)?,
         };
         let dir = std::env::temp_dir().join(format!("lidarpose-scans-{}", std::process::id()));
         timing::write_scans(&dir, &scans).map_err(setup)?;
@@ -247,6 +322,11 @@ fn timing_cmd(models: &Path, args: TimingArgs) -> Result<(), Failure> {
             "--scenario".into(),
             name.into(),
         ];
+        let child = if no_refine {
+            [child, vec!["--no-refine".into()]].concat()
+        } else {
+            child
+        };
         println!(
             "running {} frames under callgrind (about a second each)",
             frames + 1
@@ -281,7 +361,7 @@ fn timing_cmd(models: &Path, args: TimingArgs) -> Result<(), Failure> {
             )))
         };
     }
-    let mut engine = Engine::from_path(&model, engine_config(sc))
+    let mut engine = Engine::from_path(&model, config(sc, no_refine))
         .map_err(|e| setup(format!("{}: {e}", model.display())))?;
     let period = engine.config().frame_period_ns;
     let steps = timing::run_frames(&mut engine, &scans, period).map_err(setup)?;
@@ -294,6 +374,7 @@ fn timing_cmd(models: &Path, args: TimingArgs) -> Result<(), Failure> {
         ("projection", r.projection),
         ("inference", r.inference),
         ("so3", r.so3),
+        ("refinement", r.refine),
     ] {
         println!(
             "| {name} | {:.3} | {:.3} | {:.3} | {:.3} | {:.2} |",
@@ -318,9 +399,14 @@ fn timing_cmd(models: &Path, args: TimingArgs) -> Result<(), Failure> {
     }
 }
 
-fn timing_child(scans: &Path, model: &Path, scenario: ScenarioArg) -> Result<(), Failure> {
+fn timing_child(
+    scans: &Path,
+    model: &Path,
+    scenario: ScenarioArg,
+    no_refine: bool,
+) -> Result<(), Failure> {
     let scans = timing::read_scans(scans).map_err(setup)?;
-    let mut engine = Engine::from_path(model, engine_config(scenario.into()))
+    let mut engine = Engine::from_path(model, config(scenario.into(), no_refine))
         .map_err(|e| setup(format!("{}: {e}", model.display())))?;
     let period = engine.config().frame_period_ns;
     timing::run_frames(&mut engine, &scans, period).map_err(setup)?;
@@ -397,20 +483,31 @@ fn machine() -> String {
     format!("{} ({} threads)", cpu, rayon::current_num_threads())
 }
 
-fn report_cmd(models: &Path, out: &Path, scenarios: Vec<ScenarioArg>) -> Result<(), Failure> {
+fn report_cmd(
+    models: &Path,
+    out: &Path,
+    scenarios: Vec<ScenarioArg>,
+    split: SplitArg,
+    refine: RefineArgs,
+) -> Result<(), Failure> {
     let scenarios: Vec<Scenario> = if scenarios.is_empty() {
         vec![Scenario::LunarDescent, Scenario::DroneMockup]
     } else {
         scenarios.into_iter().map(Into::into).collect()
     };
+    let split = match split {
+        SplitArg::Test => Split::Test,
+        SplitArg::Val => Split::Val,
+    };
     std::fs::create_dir_all(out).map_err(|e| setup(format!("{}: {e}", out.display())))?;
     let mut reports = Vec::new();
     for sc in scenarios {
-        let n = lidarpose_verify::run::split_descents(sc, lidarpose_std::sim::dataset::Split::Test)
-            .len();
-        let progress = bar(n as u64, &format!("{} test split", sc.name()));
-        let r = report::scenario_report(models, sc, &shipped_rows(sc), out, &|| progress.inc(1))
-            .map_err(setup)?;
+        let n = lidarpose_verify::run::split_descents(sc, split).len();
+        let progress = bar(n as u64, &format!("{} {} split", sc.name(), split.name()));
+        let r = report::scenario_report(models, sc, &rows(sc, refine), split, out, &|| {
+            progress.inc(1)
+        })
+        .map_err(setup)?;
         progress.finish_and_clear();
         reports.push(r);
     }
@@ -433,10 +530,11 @@ fn campaign_cmd(
     runs: u64,
     seed: u64,
     out: &Path,
+    refine: RefineArgs,
 ) -> Result<(), Failure> {
     let sc: Scenario = scenario.into();
     let progress = bar(runs, &format!("{} campaign", sc.name()));
-    let c = report::campaign(models, sc, &shipped_rows(sc), seed, runs, &|| {
+    let c = report::campaign(models, sc, &rows(sc, refine), seed, runs, &|| {
         progress.inc(1)
     })
     .map_err(setup)?;
@@ -465,15 +563,22 @@ fn main() -> ExitCode {
             scans,
             model,
             scenario,
-        } => timing_child(&scans, &model, scenario),
+            no_refine,
+        } => timing_child(&scans, &model, scenario, no_refine),
         Command::Accuracy { est, gt, json } => accuracy_cmd(&est, &gt, json),
-        Command::Report { out, scenario } => report_cmd(&models, &out, scenario),
+        Command::Report {
+            out,
+            scenario,
+            split,
+            refine,
+        } => report_cmd(&models, &out, scenario, split, refine),
         Command::Campaign {
             scenario,
             runs,
             seed,
             out,
-        } => campaign_cmd(&models, scenario, runs, seed, &out),
+            refine,
+        } => campaign_cmd(&models, scenario, runs, seed, &out, refine),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,183 @@
+//! One Gauss–Newton pass of point-to-plane registration with projective association: each
+//! sampled source point (scan k) is moved into frame k−1 by the current estimate, projected
+//! onto the older scan's grid, and matched to the nearest return of that cell and its eight
+//! neighbours; the residual is the distance to that return's tangent plane,
+//! `r = n · (A p − m)`, Huber-weighted. With the left perturbation `A ← exp(δ) A`,
+//! `δ = (ω, v)`, the Jacobian row is `[(A p × n)ᵀ, nᵀ]`.
+
+use super::grid::{point, point_normal, SensorGrid};
+use nalgebra::{Matrix6, Vector3, Vector6};
+
+/// The sums of one pass.
+#[derive(Copy, Clone, Debug)]
+pub struct Normal {
+    /// `Σ w J Jᵀ`.
+    pub h: Matrix6<f64>,
+    /// `Σ w J r`.
+    pub g: Vector6<f64>,
+    /// `Σ w`.
+    pub weight: f64,
+    /// `Σ w r²`.
+    pub weighted_sq: f64,
+    /// `Σ ρ` over the matches (for the degeneracy normalization).
+    pub range_sum: f64,
+    /// Source points that were valid.
+    pub sources: u32,
+    /// Sources matched within the gate.
+    pub matched: u32,
+}
+
+/// Tuning of the pass, in units of a cell's footprint at the point's range (`ρ ·` the grid's
+/// angular step), so that one setting holds from 1,200 m to the ground.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct Gates {
+    /// A match farther than this many footprints is no match.
+    pub max_distance: f32,
+    /// Huber's k, footprints.
+    pub huber: f32,
+}
+
+/// The estimate `A` (frame k → frame k−1) as rotation matrix and translation, f32.
+pub type Transform = (nalgebra::Matrix3<f32>, Vector3<f32>);
+
+/// Accumulates one pass over every `stride`-th cell of `source` against `target`, both grids
+/// of `sensor`: each point is matched in its projected cell and, with `search`, the eight
+/// neighbours too (the first iterations, while the seed may be a cell off). The loop length
+/// is the cell count over the stride.
+pub fn accumulate(
+    sensor: &SensorGrid,
+    source: &[f32],
+    target: &[f32],
+    a: &Transform,
+    stride: usize,
+    gates: &Gates,
+    search: bool,
+) -> Normal {
+    let (rows, cols) = sensor.dims();
+    let step = sensor.angular_step();
+    let wraps = sensor.wraps();
+    let mut out = Normal {
+        h: Matrix6::zeros(),
+        g: Vector6::zeros(),
+        weight: 0.0,
+        weighted_sq: 0.0,
+        range_sum: 0.0,
+        sources: 0,
+        matched: 0,
+    };
+    let (r_a, t_a) = a;
+    for i in (0..rows * cols).step_by(stride.max(1)) {
+        let Some(p) = point(source, i) else {
+            continue;
+        };
+        out.sources += 1;
+        let q = r_a * Vector3::new(p[0], p[1], p[2]) + t_a;
+        let Some((r, c)) = sensor.cell([q.x, q.y, q.z]) else {
+            continue;
+        };
+        let rho = q.norm();
+        let footprint = rho * step;
+        let gate2 = (gates.max_distance * footprint) * (gates.max_distance * footprint);
+        let mut best: Option<(f32, [f32; 3], [f32; 3])> = None;
+        // The cell and its eight neighbours (wrapping on a spinning sensor, clamped on a
+        // pinhole), or the cell alone once the search has settled.
+        let (r0, r1) = if search {
+            (r.saturating_sub(1), (r + 1).min(rows - 1))
+        } else {
+            (r, r)
+        };
+        let window: [usize; 3] = if wraps {
+            [(c + cols - 1) % cols, c, (c + 1) % cols]
+        } else {
+            [c.saturating_sub(1), c, (c + 1).min(cols - 1)]
+        };
+        let window = match (search, wraps) {
+            (false, _) => window.get(1..2).unwrap_or(&[]),
+            (true, true) => &window[..],
+            // Clamped at an edge: the repeated column is left out.
+            (true, false) => window
+                .get(usize::from(c == 0)..3 - usize::from(c + 1 == cols))
+                .unwrap_or(&[]),
+        };
+        for rr in r0..=r1 {
+            let row = rr * cols;
+            for &cc in window {
+                let Some((m, n)) = point_normal(target, row + cc) else {
+                    continue;
+                };
+                let (dx, dy, dz) = (q.x - m[0], q.y - m[1], q.z - m[2]);
+                let d = dx * dx + dy * dy + dz * dz;
+                if d <= gate2 && best.is_none_or(|b| d < b.0) {
+                    best = Some((d, m, n));
+                }
+            }
+        }
+        let Some((_, m, n)) = best else {
+            continue;
+        };
+        out.matched += 1;
+        let n = Vector3::new(n[0], n[1], n[2]);
+        let res = f64::from(n.dot(&(q - Vector3::new(m[0], m[1], m[2]))));
+        let k = f64::from(gates.huber * footprint);
+        let w = if res.abs() <= k { 1.0 } else { k / res.abs() };
+        let qxn = q.cross(&n);
+        let j = Vector6::new(
+            f64::from(qxn.x),
+            f64::from(qxn.y),
+            f64::from(qxn.z),
+            f64::from(n.x),
+            f64::from(n.y),
+            f64::from(n.z),
+        );
+        out.h.ger(w, &j, &j, 1.0);
+        out.g += j * (w * res);
+        out.weight += w;
+        out.weighted_sq += w * res * res;
+        out.range_sum += f64::from(rho);
+    }
+    out
+}
+
+/// The smallest eigenvalue of the normalized Hessian: the rotation block scaled by the mean
+/// range (so rotation and translation are both in metres), all divided by `Σ w`. For unit
+/// normals the translation block's trace is 1, so the value lies in [0, 1]: near 0 the
+/// registration cannot see some motion (a flat plane: the two in-plane translations and the
+/// rotation about its normal).
+pub fn smallest_normalized_eigenvalue(n: &Normal) -> f64 {
+    if n.matched == 0 || n.weight <= 0.0 {
+        return 0.0;
+    }
+    let mean_range = n.range_sum / f64::from(n.matched);
+    if mean_range.is_nan() || mean_range <= 0.0 {
+        return 0.0;
+    }
+    let s = Vector6::new(
+        1.0 / mean_range,
+        1.0 / mean_range,
+        1.0 / mean_range,
+        1.0,
+        1.0,
+        1.0,
+    );
+    let scaled = Matrix6::from_diagonal(&s) * n.h * Matrix6::from_diagonal(&s) / n.weight;
+    let eig = nalgebra::SymmetricEigen::new(scaled);
+    eig.eigenvalues
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// The Gauss–Newton step `δ = −H⁻¹ g` (Cholesky), `None` when H is not positive definite.
+pub fn solve(n: &Normal) -> Option<Vector6<f64>> {
+    let chol = nalgebra::Cholesky::new(n.h)?;
+    let d = -chol.solve(&n.g);
+    d.iter().all(|v| v.is_finite()).then_some(d)
+}
+
+/// `A ← exp(δ) A`: rotation by the axis-angle ω, then translation by v.
+pub fn apply(a: &Transform, d: &Vector6<f64>) -> Transform {
+    let w = Vector3::new(d[0] as f32, d[1] as f32, d[2] as f32);
+    let v = Vector3::new(d[3] as f32, d[4] as f32, d[5] as f32);
+    let r = nalgebra::Rotation3::new(w);
+    (r.matrix() * a.0, r * a.1 + v)
+}
