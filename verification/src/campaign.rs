@@ -51,6 +51,10 @@ pub struct RowRecord {
     pub untrusted: usize,
     /// Estimates whose refinement was applied.
     pub refined: usize,
+    /// Estimates flagged degenerate.
+    pub degenerate: usize,
+    /// The smallest normalized Hessian eigenvalue met (`None`: never refined).
+    pub min_eigenvalue: Option<f32>,
     /// Median step latency over the run, ms (measured while the other runs share the cores).
     pub latency_p50_ms: f64,
 }
@@ -95,6 +99,8 @@ pub fn record(run: &crate::run::DescentRun) -> RunRecord {
                 refused: r.refused,
                 untrusted: r.untrusted,
                 refined: r.refined,
+                degenerate: r.degenerate,
+                min_eigenvalue: r.min_eigenvalue.is_finite().then_some(r.min_eigenvalue),
                 latency_p50_ms: percentile(&r.latency_ms, 0.5),
             })
             .collect(),
@@ -225,6 +231,36 @@ pub fn requirements(scenario: Scenario, records: &[RunRecord]) -> Vec<Requiremen
             });
         }
     }
+    // The refinement issue: CNN-LSTM + refinement beats the network alone and the
+    // refinement alone in median and 95th percentile, and reaches 1 % on lunar descents.
+    if let (Some(joint), Some(lstm), Some(geo)) = (
+        t("CNN-LSTM + refinement"),
+        t("CNN-LSTM"),
+        t("refinement (constant velocity)"),
+    ) {
+        for (name, other) in [("CNN-LSTM", &lstm), ("refinement alone", &geo)] {
+            out.push(Requirement {
+                text: format!("CNN-LSTM + refinement median T_error below {name}'s (%)"),
+                measured: joint.median,
+                limit: other.median,
+                pass: joint.median < other.median,
+            });
+            out.push(Requirement {
+                text: format!("CNN-LSTM + refinement p95 T_error below {name}'s (%)"),
+                measured: joint.p95,
+                limit: other.p95,
+                pass: joint.p95 < other.p95,
+            });
+        }
+        if scenario == Scenario::LunarDescent {
+            out.push(Requirement {
+                text: "CNN-LSTM + refinement median T_error ≤ 1 % (goal)".into(),
+                measured: joint.median,
+                limit: 1.0,
+                pass: joint.median <= 1.0,
+            });
+        }
+    }
     let refused: usize = records
         .iter()
         .flat_map(|r| r.rows.iter().map(|x| x.refused))
@@ -253,6 +289,14 @@ pub struct RowSummary {
     pub refused: usize,
     /// Estimates flagged untrusted, all runs.
     pub untrusted: usize,
+    /// Estimates refined, all runs.
+    pub refined: usize,
+    /// Estimates flagged degenerate, all runs.
+    pub degenerate: usize,
+    /// The smallest normalized Hessian eigenvalue over all runs (`None`: never refined).
+    pub min_eigenvalue: Option<f32>,
+    /// Estimates, all runs.
+    pub estimates: usize,
 }
 
 /// The summary of each row over `records`.
@@ -281,6 +325,13 @@ pub fn summarize(records: &[RunRecord], labels: &[&'static str]) -> Vec<RowSumma
                 }),
                 refused: rows.iter().map(|r| r.refused).sum(),
                 untrusted: rows.iter().map(|r| r.untrusted).sum(),
+                refined: rows.iter().map(|r| r.refined).sum(),
+                degenerate: rows.iter().map(|r| r.degenerate).sum(),
+                min_eigenvalue: rows
+                    .iter()
+                    .filter_map(|r| r.min_eigenvalue)
+                    .reduce(f32::min),
+                estimates: ms.iter().map(|m| m.paper.poses).sum(),
             }
         })
         .collect()

@@ -219,15 +219,29 @@ pub fn markdown(reports: &[ScenarioReport], command: &str, machine: &str) -> Str
     let _ = writeln!(s, "\n## Health\n");
     let _ = writeln!(
         s,
-        "| scenario | model | scans refused | estimates flagged untrusted |"
+        "Per row, all descents: scans refused, estimates flagged untrusted \
+         (`HEALTH_UNTRUSTED`), refined (`HEALTH_REFINED`) and degenerate \
+         (`HEALTH_DEGENERATE`), and the smallest normalized Gauss–Newton eigenvalue met.\n"
     );
-    let _ = writeln!(s, "|---|---|---|---|");
+    let _ = writeln!(
+        s,
+        "| scenario | model | estimates | refused | untrusted | refined | degenerate | smallest eigenvalue |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
     for r in reports {
         for row in &r.rows {
             let _ = writeln!(
                 s,
-                "| {} | {} | {} | {} |",
-                r.scenario, row.label, row.refused, row.untrusted
+                "| {} | {} | {} | {} | {} | {} | {} | {} |",
+                r.scenario,
+                row.label,
+                row.estimates,
+                row.refused,
+                row.untrusted,
+                row.refined,
+                row.degenerate,
+                row.min_eigenvalue
+                    .map_or("–".into(), |e| format!("{e:.2e}"))
             );
         }
     }

@@ -5,7 +5,9 @@
 use crate::accuracy::Trajectory;
 use crate::metrics::{metrics, Metrics};
 use lidarpose_core::engine::StageTimes;
-use lidarpose_core::health::{HEALTH_REFINED, HEALTH_UNTRUSTED};
+use lidarpose_core::health::{
+    Health, HEALTH_DEGENERATE, HEALTH_REFINED, HEALTH_RESET, HEALTH_UNTRUSTED,
+};
 use lidarpose_core::pose::PoseAccumulator;
 use lidarpose_core::refine::{RefineConfig, Refiner};
 use lidarpose_core::{Engine, EngineConfig, Error, InitError, RelativePose};
@@ -175,8 +177,9 @@ pub enum Estimator {
     },
 }
 
-/// One step's output: the pose, the stage times (engine only) and the health flags.
-pub type StepOutput = (nalgebra::Isometry3<f64>, Option<StageTimes>, u32);
+/// One step's output: the pose, the stage times and the health word (engine only; the
+/// geometric baseline reports none).
+pub type StepOutput = (nalgebra::Isometry3<f64>, Option<StageTimes>, Option<Health>);
 
 impl Estimator {
     /// Forgets the sequence.
@@ -202,7 +205,7 @@ impl Estimator {
         match self {
             Estimator::Engine(e) => e
                 .step(points, t_ns)
-                .map(|x| (x.pose, Some(x.times), x.health.flags)),
+                .map(|x| (x.pose, Some(x.times), Some(x.health))),
             Estimator::Geometric {
                 refiner,
                 accumulator,
@@ -221,7 +224,7 @@ impl Estimator {
                 }
                 refiner.commit();
                 *frames += 1;
-                Ok((accumulator.pose(), None, 0))
+                Ok((accumulator.pose(), None, None))
             }
         }
     }
@@ -281,6 +284,10 @@ pub struct RowRun {
     pub untrusted: usize,
     /// Estimates whose refinement was applied.
     pub refined: usize,
+    /// Estimates flagged degenerate.
+    pub degenerate: usize,
+    /// The smallest normalized Hessian eigenvalue met (infinite: never refined).
+    pub min_eigenvalue: f32,
 }
 
 /// Every row over one descent, with its ground truth.
@@ -327,6 +334,8 @@ pub fn run_descent(
                 refused: 0,
                 untrusted: 0,
                 refined: 0,
+                degenerate: 0,
+                min_eigenvalue: f32::INFINITY,
             }
         })
         .collect();
@@ -339,16 +348,18 @@ pub fn run_descent(
             let step = engine.step(&points, frame.t_ns);
             let ms = start.elapsed().as_secs_f64() * 1e3;
             match step {
-                Ok((pose, times, flags)) => {
+                Ok((pose, times, health)) => {
                     if frame.index > 0 {
                         run.latency_ms.push(ms);
                         run.stages.extend(times);
                     }
-                    if flags & HEALTH_UNTRUSTED != 0 {
-                        run.untrusted += 1;
-                    }
-                    if flags & HEALTH_REFINED != 0 {
-                        run.refined += 1;
+                    if let Some(h) = health {
+                        run.untrusted += usize::from(h.flags & HEALTH_UNTRUSTED != 0);
+                        run.refined += usize::from(h.flags & HEALTH_REFINED != 0);
+                        run.degenerate += usize::from(h.flags & HEALTH_DEGENERATE != 0);
+                        if h.flags & HEALTH_RESET == 0 && h.refine_status != 1 {
+                            run.min_eigenvalue = run.min_eigenvalue.min(h.refine_min_eigenvalue);
+                        }
                     }
                     run.est.push(frame.stamp, pose);
                 }

@@ -40,6 +40,8 @@ fn records(lstm: &[f64], cnn: &[f64]) -> Vec<RunRecord> {
                     refused: 0,
                     untrusted: 0,
                     refined: 0,
+                    degenerate: 0,
+                    min_eigenvalue: None,
                     latency_p50_ms: 3.0,
                 },
                 RowRecord {
@@ -48,6 +50,8 @@ fn records(lstm: &[f64], cnn: &[f64]) -> Vec<RunRecord> {
                     refused: 0,
                     untrusted: 1,
                     refined: 0,
+                    degenerate: 0,
+                    min_eigenvalue: None,
                     latency_p50_ms: 3.5,
                 },
             ],

@@ -138,6 +138,45 @@ pub fn accumulate(
     out
 }
 
+/// The Gauss–Newton normal equations of `source` registered against itself at the identity
+/// (unit weights; each cell's own normal): the Hessian the registration has once aligned,
+/// from the newer scan's geometry alone, so that it does not depend on how good the seed was.
+/// It measures what the terrain can constrain.
+pub fn self_hessian(sensor: &SensorGrid, source: &[f32], stride: usize) -> Normal {
+    let mut out = Normal {
+        h: Matrix6::zeros(),
+        g: Vector6::zeros(),
+        weight: 0.0,
+        weighted_sq: 0.0,
+        range_sum: 0.0,
+        sources: 0,
+        matched: 0,
+    };
+    for i in (0..sensor.cells()).step_by(stride.max(1)) {
+        let Some((p, n)) = point_normal(source, i) else {
+            continue;
+        };
+        let (p, n) = (
+            Vector3::new(p[0], p[1], p[2]),
+            Vector3::new(n[0], n[1], n[2]),
+        );
+        let pxn = p.cross(&n);
+        let j = Vector6::new(
+            f64::from(pxn.x),
+            f64::from(pxn.y),
+            f64::from(pxn.z),
+            f64::from(n.x),
+            f64::from(n.y),
+            f64::from(n.z),
+        );
+        out.h.ger(1.0, &j, &j, 1.0);
+        out.weight += 1.0;
+        out.range_sum += f64::from(p.norm());
+        out.matched += 1;
+    }
+    out
+}
+
 /// The smallest eigenvalue of the normalized Hessian: the rotation block scaled by the mean
 /// range (so rotation and translation are both in metres), all divided by `Σ w`. For unit
 /// normals the translation block's trace is 1, so the value lies in [0, 1]: near 0 the

@@ -25,7 +25,9 @@ pub mod grid;
 
 use crate::error::Error;
 use crate::pose::RelativePose;
-use gauss_newton::{accumulate, apply, smallest_normalized_eigenvalue, solve, Gates, Transform};
+use gauss_newton::{
+    accumulate, apply, self_hessian, smallest_normalized_eigenvalue, solve, Gates, Transform,
+};
 use grid::{build, SensorGrid, CELL_FLOATS};
 use nalgebra::Rotation3;
 
@@ -139,7 +141,8 @@ pub enum Fallback {
     FewInliers,
     /// The normal equations were singular or gave non-finite values.
     Singular,
-    /// Degenerate geometry ([`RefineConfig::min_eigenvalue`]).
+    /// Degenerate geometry ([`RefineConfig::min_eigenvalue`]), judged before the inliers:
+    /// a flat or self-similar scene gives no trustworthy match whatever the seed.
     Degenerate,
 }
 
@@ -155,8 +158,9 @@ pub struct Refined {
     pub residual_m: f32,
     /// Matched over sampled valid points, last iteration.
     pub inlier_fraction: f32,
-    /// The smallest eigenvalue of the normalized 6 × 6 Gauss–Newton Hessian, last iteration
-    /// (see [`gauss_newton::smallest_normalized_eigenvalue`]).
+    /// The smallest eigenvalue of the normalized 6 × 6 Gauss–Newton Hessian at alignment,
+    /// from the newer scan's own points and normals ([`gauss_newton::self_hessian`], then
+    /// [`gauss_newton::smallest_normalized_eigenvalue`]).
     pub min_eigenvalue: f32,
 }
 
@@ -290,15 +294,18 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Refiner<B> {
         } else {
             0.0
         };
-        let eig = smallest_normalized_eigenvalue(&n) as f32;
+        // Degeneracy is a property of the terrain, not of the seed: judged on the newer
+        // scan's own Hessian (what the registration has once aligned).
+        let own = self_hessian(&self.cfg.sensor, source, usize::from(stride));
+        let eig = smallest_normalized_eigenvalue(&own) as f32;
         if n.sources == 0 {
             return not_applied(Fallback::NoPoints, inliers, eig, residual);
         }
-        if inliers < self.cfg.min_inlier_fraction {
-            return not_applied(Fallback::FewInliers, inliers, eig, residual);
-        }
         if eig.is_nan() || eig < self.cfg.min_eigenvalue {
             return not_applied(Fallback::Degenerate, inliers, eig, residual);
+        }
+        if inliers < self.cfg.min_inlier_fraction {
+            return not_applied(Fallback::FewInliers, inliers, eig, residual);
         }
         // Back to eq. 1 (k−1 → k), the rotation re-orthonormalized after the f32 updates.
         let Ok(r) = crate::so3::nearest_rotation(&a.0.transpose()) else {

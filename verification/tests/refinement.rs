@@ -1,0 +1,274 @@
+//! The refinement and its integrity monitor through the engine, on simulated sequences: a
+//! cratered lunar descent (refined, never degenerate, far better than the network alone), a
+//! flash LiDAR over a flat plane and a VLP-16 spinning in pure yaw over a smooth mock-up
+//! (both degenerate: the network's pose stands), and bad input (no overlap, no normals, no
+//! valid point, a wrong rotation prior), each ending in its documented health state.
+
+use lidarpose_core::health::{
+    HEALTH_DEGENERATE, HEALTH_NETWORK_DISAGREES, HEALTH_PRIOR_DISAGREES, HEALTH_REFINED,
+    HEALTH_RESET,
+};
+use lidarpose_core::refine::RefineConfig;
+use lidarpose_core::{Engine, EngineConfig, Error, RelativePose};
+use lidarpose_std::sim::{Descent, Flash, Scenario, Vlp16};
+use lidarpose_verify::run::engine_config;
+use lidarpose_verify::shipped::models_dir;
+use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion, Vector3};
+
+fn engines(scenario: Scenario, model: &str) -> (Engine, Engine) {
+    let on = engine_config(scenario);
+    let off = EngineConfig {
+        refine: RefineConfig::off(on.refine.sensor),
+        ..on
+    };
+    let path = models_dir().join(model);
+    (
+        Engine::from_path(&path, on).expect("model"),
+        Engine::from_path(&path, off).expect("model"),
+    )
+}
+
+/// The point where the ray `o + t d` meets the surface `z = h(x, y)` (fixed-point
+/// iteration, fine for gentle slopes), as the distance t.
+fn hit(o: Vector3<f64>, d: Vector3<f64>, h: &dyn Fn(f64, f64) -> f64) -> Option<f64> {
+    let mut t = (h(o.x, o.y) - o.z) / d.z;
+    for _ in 0..20 {
+        t = (h(o.x + t * d.x, o.y + t * d.y) - o.z) / d.z;
+    }
+    (t.is_finite() && t > 0.0).then_some(t)
+}
+
+/// A flash scan (128 × 128, 20°, the simulator's model) from `w_t_s` of the surface `h`.
+fn flash_scan(w_t_s: &Isometry3<f64>, h: &dyn Fn(f64, f64) -> f64) -> Vec<[f32; 3]> {
+    let flash = Flash::default();
+    let mut out = Vec::new();
+    for v in 0..flash.size[1] {
+        for u in 0..flash.size[0] {
+            let ds = Vector3::from(flash.direction(u, v));
+            let dw = w_t_s.rotation * ds;
+            if let Some(t) = hit(w_t_s.translation.vector, dw, h) {
+                let p = ds * t;
+                out.push([p.x as f32, p.y as f32, p.z as f32]);
+            }
+        }
+    }
+    out
+}
+
+/// A VLP-16 scan (16 rings, 0.2° columns) from `w_t_s` of the surface `h`, returns within
+/// 10 m (the drone's window).
+fn vlp16_scan(w_t_s: &Isometry3<f64>, h: &dyn Fn(f64, f64) -> f64) -> Vec<[f32; 3]> {
+    let lidar = Vlp16::default();
+    let mut out = Vec::new();
+    for ring in 0..lidar.elevations_deg.len() {
+        for col in 0..lidar.columns() {
+            let ds = Vector3::from(lidar.direction(ring, col));
+            let dw = w_t_s.rotation * ds;
+            if dw.z >= -1e-3 {
+                continue;
+            }
+            if let Some(t) = hit(w_t_s.translation.vector, dw, h).filter(|t| *t < 10.0) {
+                let p = ds * t;
+                out.push([p.x as f32, p.y as f32, p.z as f32]);
+            }
+        }
+    }
+    out
+}
+
+/// Nadir-looking flash pose at (x, y, z): optical z down, x = −y_W, y = −x_W (the default
+/// lander mount with the body level).
+fn nadir(x: f64, y: f64, z: f64) -> Isometry3<f64> {
+    let r = nalgebra::Matrix3::from_columns(&[-Vector3::y(), -Vector3::x(), -Vector3::z()]);
+    Isometry3::from_parts(
+        Translation3::new(x, y, z),
+        UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r)),
+    )
+}
+
+#[test]
+fn a_cratered_descent_is_refined_never_degenerate_and_far_better_than_the_network() {
+    let (mut on, mut off) = engines(Scenario::LunarDescent, "flight.onnx");
+    let spec = lidarpose_verify::run::split_descents(
+        Scenario::LunarDescent,
+        lidarpose_std::sim::dataset::Split::Test,
+    )[0];
+    let d = Descent::new(
+        Scenario::LunarDescent,
+        spec.terrain_seed,
+        spec.trajectory_seed,
+    )
+    .unwrap();
+    let (mut err_on, mut err_off, mut min_eig) = (0.0f64, 0.0f64, f32::INFINITY);
+    let mut prev: Option<Isometry3<f64>> = None;
+    for f in d.iter().take(30) {
+        let scan = f.xyz();
+        let a = on.step(&scan, f.t_ns).unwrap();
+        let b = off.step(&scan, f.t_ns).unwrap();
+        if let Some(p) = prev {
+            let gt = RelativePose::between(&p, &f.w_t_l);
+            assert!(
+                a.health.has(HEALTH_REFINED),
+                "frame {}: {:?}",
+                f.index,
+                a.health
+            );
+            assert!(!a.health.has(HEALTH_DEGENERATE));
+            assert!(!b.health.has(HEALTH_REFINED));
+            err_on += f64::from((a.relative.translation - gt.translation).norm());
+            err_off += f64::from((b.relative.translation - gt.translation).norm());
+            min_eig = min_eig.min(a.health.refine_min_eigenvalue);
+            assert!(a.health.refine_inlier_fraction > 0.9);
+        } else {
+            assert!(a.health.has(HEALTH_RESET));
+        }
+        prev = Some(f.w_t_l);
+    }
+    println!(
+        "cratered descent: mean translation error refined {:.4} m, network {:.4} m; smallest eigenvalue {min_eig:.3e}",
+        err_on / 29.0,
+        err_off / 29.0
+    );
+    assert!(err_on < 0.2 * err_off);
+    assert!(min_eig > 5.0 * lidarpose_core::refine::DEGENERACY_LIMIT);
+}
+
+#[test]
+fn a_flat_plane_is_degenerate_and_the_network_pose_stands() {
+    let (mut on, mut off) = engines(Scenario::LunarDescent, "flight.onnx");
+    let flat = |_: f64, _: f64| 0.0;
+    for k in 0..6u64 {
+        let scan = flash_scan(&nadir(k as f64, 0.0, 300.0), &flat);
+        let t = (k + 1) * 500_000_000;
+        let a = on.step(&scan, t).unwrap();
+        let b = off.step(&scan, t).unwrap();
+        if k > 0 {
+            println!(
+                "flat plane: eigenvalue {:.3e}",
+                a.health.refine_min_eigenvalue
+            );
+            assert!(a.health.has(HEALTH_DEGENERATE), "{:?}", a.health);
+            assert!(!a.health.has(HEALTH_REFINED));
+            assert_eq!(a.health.refine_status, 5);
+            assert!(!a.health.trusted());
+            assert_eq!(a.relative, b.relative);
+        }
+    }
+}
+
+#[test]
+fn a_pure_yaw_spin_over_a_smooth_mockup_is_degenerate() {
+    let (mut on, _) = engines(Scenario::DroneMockup, "flight_drone.onnx");
+    // Gentle 1 cm swells over 8 m: smooth to a point-to-plane registration.
+    let smooth = |x: f64, y: f64| 0.01 * (x / 4.0).sin() * (y / 4.0).cos();
+    // The drone's VLP-16 mount (spin axis forward, the fan through nadir), 1.5 m up, the
+    // body turning 2° a frame about the vertical.
+    let mount = Vlp16::default().mount();
+    for k in 0..6u64 {
+        let yaw =
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), (2.0 * k as f64).to_radians());
+        let body = Isometry3::from_parts(Translation3::new(0.0, 0.0, 1.5), yaw);
+        let scan = vlp16_scan(&(body * mount), &smooth);
+        let a = on.step(&scan, (k + 1) * 100_000_000).unwrap();
+        if k > 0 {
+            println!(
+                "pure yaw: eigenvalue {:.3e}",
+                a.health.refine_min_eigenvalue
+            );
+            assert!(a.health.has(HEALTH_DEGENERATE), "{:?}", a.health);
+            assert!(!a.health.trusted());
+        }
+    }
+}
+
+#[test]
+fn bad_input_ends_in_documented_health_states_and_the_engine_goes_on() {
+    let (mut on, mut off) = engines(Scenario::LunarDescent, "flight.onnx");
+    let craters =
+        |x: f64, y: f64| 8.0 * (x / 23.0).sin() * (y / 17.0).cos() + 3.0 * (x / 7.0).cos();
+    let first = flash_scan(&nadir(0.0, 0.0, 300.0), &craters);
+    on.step(&first, 500_000_000).unwrap();
+    off.step(&first, 500_000_000).unwrap();
+
+    // No overlap: the next scan is of ground 5 km away. Too few inliers: the network's pose.
+    let far = flash_scan(&nadir(5000.0, 0.0, 300.0), &craters);
+    let a = on.step(&far, 1_000_000_000).unwrap();
+    let b = off.step(&far, 1_000_000_000).unwrap();
+    assert_eq!(a.health.refine_status, 3, "{:?}", a.health);
+    assert!(!a.health.has(HEALTH_REFINED));
+    assert_eq!(a.relative, b.relative);
+
+    // No normals: every point on one line (a ridge seen edge-on), so no cell has a plane.
+    // Nothing constrains the motion: degenerate, the network's pose.
+    let line: Vec<[f32; 3]> = (0..2000)
+        .map(|i| [0.0, (i as f32 - 1000.0) * 0.05, 300.0])
+        .collect();
+    let a = on.step(&line, 1_500_000_000).unwrap();
+    let b = off.step(&line, 1_500_000_000).unwrap();
+    assert_eq!(a.health.refine_status, 5, "{:?}", a.health);
+    assert!(a.health.has(HEALTH_DEGENERATE));
+    assert_eq!(a.relative, b.relative);
+
+    // No valid point: refused, nothing committed; the next good scan carries on.
+    let nan = vec![[f32::NAN; 3]; 100];
+    assert_eq!(
+        on.step(&nan, 2_000_000_000).unwrap_err(),
+        Error::NoValidPoints
+    );
+    let again = on.step(&line, 2_500_000_000).unwrap();
+    assert_eq!(again.health.frames, 4);
+}
+
+#[test]
+fn a_rotation_prior_seeds_the_refinement_and_a_wrong_one_is_flagged() {
+    let (mut on, _) = engines(Scenario::LunarDescent, "flight.onnx");
+    let spec = lidarpose_verify::run::split_descents(
+        Scenario::LunarDescent,
+        lidarpose_std::sim::dataset::Split::Test,
+    )[0];
+    let d = Descent::new(
+        Scenario::LunarDescent,
+        spec.terrain_seed,
+        spec.trajectory_seed,
+    )
+    .unwrap();
+    let frames: Vec<_> = d.iter().take(4).collect();
+    assert_eq!(frames.len(), 4);
+    on.step(&frames[0].xyz(), frames[0].t_ns).unwrap();
+    // The true rotation as the prior: refined, no disagreement.
+    let gt = RelativePose::between(&frames[0].w_t_l, &frames[1].w_t_l);
+    let good = on
+        .step_with_prior(&frames[1].xyz(), frames[1].t_ns, Some(&gt.rotation))
+        .unwrap();
+    assert!(good.health.has(HEALTH_REFINED), "{:?}", good.health);
+    assert!(!good.health.has(HEALTH_PRIOR_DISAGREES));
+    // A prior 0.2° off (within the capture range: 4 m at 1.3 km, under two cell footprints):
+    // the refinement corrects it, and 0.2° is within the disagreement limit.
+    let gt = RelativePose::between(&frames[1].w_t_l, &frames[2].w_t_l);
+    let tilt = |deg: f32| Rotation3::from_axis_angle(&Vector3::x_axis(), deg.to_radians());
+    let near = on
+        .step_with_prior(
+            &frames[2].xyz(),
+            frames[2].t_ns,
+            Some(&(tilt(0.2) * gt.rotation)),
+        )
+        .unwrap();
+    assert!(near.health.has(HEALTH_REFINED), "{:?}", near.health);
+    assert!(!near.health.has(HEALTH_PRIOR_DISAGREES));
+    let left = (near.relative.rotation.inverse() * gt.rotation)
+        .angle()
+        .to_degrees();
+    assert!(left < 0.05, "{left}° left of a 0.2° prior error");
+    // A prior 3° off (67 m at that range, out of reach): the monitor says so.
+    let gt = RelativePose::between(&frames[2].w_t_l, &frames[3].w_t_l);
+    let bad = on
+        .step_with_prior(
+            &frames[3].xyz(),
+            frames[3].t_ns,
+            Some(&(tilt(3.0) * gt.rotation)),
+        )
+        .unwrap();
+    println!("3° prior: {:?}", bad.health);
+    assert!(!bad.health.trusted());
+    assert!(bad.health.flags & (HEALTH_PRIOR_DISAGREES | HEALTH_NETWORK_DISAGREES) != 0);
+}
