@@ -30,6 +30,11 @@
  *   LIDARPOSE_STATUS_ARENA_EXHAUSTED, never an abort.
  * - Threads: one handle is used by one thread at a time (calls on a handle must not
  *   overlap); distinct handles may be used concurrently from distinct threads.
+ * - Refinement (lidarpose_config.refine): by default a fixed-cost point-to-plane refinement
+ *   on the full-resolution scans sharpens the network's pose; the health word says whether
+ *   it was applied (LIDARPOSE_HEALTH_REFINED) or why not (refine_status), and carries the
+ *   integrity figures (residual, inliers, degeneracy eigenvalue, correction).
+ *   lidarpose_push_scan_with_prior adds a rotation prior (for example from the IMU).
  * - Frames (lidarpose-core's pose module): eq. 1 of Chekakta et al., S_{k+1} = R S_k + T,
  *   carries point coordinates from the previous scan's sensor frame into this one's; the
  *   accumulated pose is W_T_L(k) = W_T_L(k-1) * [R^T | -R^T T], W = the first scan's frame.
@@ -71,30 +76,30 @@
 #define LIDARPOSE_HEALTH_ARENA_OFF (1 << 5)
 
 // The refinement ran and its pose was applied (its integrity figures held).
-#define HEALTH_REFINED (1 << 6)
+#define LIDARPOSE_HEALTH_REFINED (1 << 6)
 
 // The refinement found the geometry degenerate ([`Health::refine_min_eigenvalue`] under
 // the refinement's `min_eigenvalue`): flat or self-similar terrain leaves some
 // motion unobservable. The network's pose stands, unrefined.
-#define HEALTH_DEGENERATE (1 << 7)
+#define LIDARPOSE_HEALTH_DEGENERATE (1 << 7)
 
 // The refined pose differs from the network's by more than [`HEALTH_DISAGREEMENT_DEG`] in
 // rotation or [`HEALTH_DISAGREEMENT_FRACTION`] · |T| + [`HEALTH_DISAGREEMENT_M`] in
 // translation: one of the two is wrong.
-#define HEALTH_NETWORK_DISAGREES (1 << 8)
+#define LIDARPOSE_HEALTH_NETWORK_DISAGREES (1 << 8)
 
 // The final rotation differs from the caller's rotation prior by more than
 // [`HEALTH_DISAGREEMENT_DEG`].
-#define HEALTH_PRIOR_DISAGREES (1 << 9)
+#define LIDARPOSE_HEALTH_PRIOR_DISAGREES (1 << 9)
 
 // Rotation disagreement limit, degrees (about 5× the network's per-frame error).
-#define HEALTH_DISAGREEMENT_DEG 1.0
+#define LIDARPOSE_HEALTH_DISAGREEMENT_DEG 1.0
 
 // Translation disagreement limit, fraction of the frame's translation.
-#define HEALTH_DISAGREEMENT_FRACTION 0.5
+#define LIDARPOSE_HEALTH_DISAGREEMENT_FRACTION 0.5
 
 // Translation disagreement floor, metres.
-#define HEALTH_DISAGREEMENT_M 0.05
+#define LIDARPOSE_HEALTH_DISAGREEMENT_M 0.05
 
 // The orthonormality residual above which [`HEALTH_ROTATION_RESIDUAL`] is raised (about
 // 3° of shear in the raw rotation block).
@@ -104,7 +109,7 @@
 #define LIDARPOSE_HEALTH_MIN_USED_FRACTION 0.25
 
 // Flags that mean "do not trust this estimate without another source".
-#define LIDARPOSE_HEALTH_UNTRUSTED (((((LIDARPOSE_HEALTH_FRAME_GAP | LIDARPOSE_HEALTH_ROTATION_RESIDUAL) | LIDARPOSE_HEALTH_FEW_POINTS) | HEALTH_DEGENERATE) | HEALTH_NETWORK_DISAGREES) | HEALTH_PRIOR_DISAGREES)
+#define LIDARPOSE_HEALTH_UNTRUSTED (((((LIDARPOSE_HEALTH_FRAME_GAP | LIDARPOSE_HEALTH_ROTATION_RESIDUAL) | LIDARPOSE_HEALTH_FEW_POINTS) | LIDARPOSE_HEALTH_DEGENERATE) | LIDARPOSE_HEALTH_NETWORK_DISAGREES) | LIDARPOSE_HEALTH_PRIOR_DISAGREES)
 
 // Status of every call. The numbers are the core's `Error` codes; 0 is success. A code is
 // never reused for another meaning.
@@ -174,6 +179,28 @@ typedef uint32_t lidarpose_sensor;
 #endif // __STDC_VERSION__ >= 202311L
 #endif // __cplusplus
 
+// The refinement (`lidarpose_config.refine`).
+enum lidarpose_refine_mode
+#if defined(__cplusplus) || __STDC_VERSION__ >= 202311L
+  : uint32_t
+#endif // defined(__cplusplus) || __STDC_VERSION__ >= 202311L
+ {
+  // The sensor profile's shipped setting (projective, 6 iterations, stride 6).
+  LIDARPOSE_REFINE_MODE_DEFAULT = 0,
+  // Off: the network's pose is the answer.
+  LIDARPOSE_REFINE_MODE_OFF = 1,
+  // Projective point-to-plane with `refine_iterations` (1–16) and `refine_stride`
+  // (1–64).
+  LIDARPOSE_REFINE_MODE_PROJECTIVE = 2,
+};
+#ifndef __cplusplus
+#if __STDC_VERSION__ >= 202311L
+typedef enum lidarpose_refine_mode lidarpose_refine_mode;
+#else
+typedef uint32_t lidarpose_refine_mode;
+#endif // __STDC_VERSION__ >= 202311L
+#endif // __cplusplus
+
 // The opaque engine handle.
 typedef struct lidarpose lidarpose;
 
@@ -193,6 +220,12 @@ typedef struct lidarpose_config {
   uint64_t frame_period_ns;
   // Frame arena bytes reserved at init. 0: 32 MiB.
   uint64_t arena_bytes;
+  // A `lidarpose_refine_mode` value.
+  uint32_t refine;
+  // Gauss–Newton iterations with `LIDARPOSE_REFINE_MODE_PROJECTIVE`.
+  uint32_t refine_iterations;
+  // Subsampling stride over the grid cells with `LIDARPOSE_REFINE_MODE_PROJECTIVE`.
+  uint32_t refine_stride;
 } lidarpose_config;
 
 // The health of one estimate. Plain data, `repr(C)`.
@@ -290,6 +323,22 @@ lidarpose_status lidarpose_push_scan(struct lidarpose *handle,
                                      size_t n,
                                      uint64_t t_ns,
                                      struct lidarpose_estimate *out);
+
+// `lidarpose_push_scan` with a rotation prior for this scan (for example from the IMU):
+// `rotation_prior[9]`, row-major, R of eq. 1 from the previous scan's frame into this one's
+// in the input's sensor frame, or null for none. It seeds the refinement and is checked
+// against the estimate (`LIDARPOSE_HEALTH_PRIOR_DISAGREES`). A prior that is not a
+// rotation (non-finite, not orthonormal to 1e-4, det −1) is `LIDARPOSE_STATUS_INVALID_CONFIG`
+// and changes no state.
+//
+// # Safety
+// As `lidarpose_push_scan`; `rotation_prior` is null or readable for 9 floats.
+lidarpose_status lidarpose_push_scan_with_prior(struct lidarpose *handle,
+                                                const float *xyz,
+                                                size_t n,
+                                                uint64_t t_ns,
+                                                const float *rotation_prior,
+                                                struct lidarpose_estimate *out);
 
 // Forgets the sequence: zero LSTM state, empty projector, W reset. The next scan is a
 // reset frame (`LIDARPOSE_HEALTH_RESET`).

@@ -27,6 +27,7 @@ use nalgebra::{Matrix3, Rotation3};
 use crate::engine::{Engine, EngineConfig};
 use crate::error::Error;
 use crate::health::Health;
+use crate::refine::RefineConfig;
 
 /// Status of every call. The numbers are the core's `Error` codes; 0 is success. A code is
 /// never reused for another meaning.
@@ -100,6 +101,19 @@ pub enum Sensor {
     Vlp16Drone = 1,
 }
 
+/// The refinement (`lidarpose_config.refine`).
+#[repr(u32)]
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum RefineMode {
+    /// The sensor profile's shipped setting (projective, 6 iterations, stride 6).
+    Default = 0,
+    /// Off: the network's pose is the answer.
+    Off = 1,
+    /// Projective point-to-plane with `refine_iterations` (1–16) and `refine_stride`
+    /// (1–64).
+    Projective = 2,
+}
+
 /// Init-time configuration. Fill it with `lidarpose_config_default`, then change fields.
 #[repr(C)]
 #[derive(Copy, Clone, Debug, PartialEq)]
@@ -118,6 +132,12 @@ pub struct Config {
     pub frame_period_ns: u64,
     /// Frame arena bytes reserved at init. 0: 32 MiB.
     pub arena_bytes: u64,
+    /// A `lidarpose_refine_mode` value.
+    pub refine: u32,
+    /// Gauss–Newton iterations with `LIDARPOSE_REFINE_MODE_PROJECTIVE`.
+    pub refine_iterations: u32,
+    /// Subsampling stride over the grid cells with `LIDARPOSE_REFINE_MODE_PROJECTIVE`.
+    pub refine_stride: u32,
 }
 
 /// One estimate. All frames as in `lidarpose-core`'s `pose` module.
@@ -174,14 +194,28 @@ fn engine_config(cfg: &Config) -> Result<EngineConfig, Error> {
         ec.arena_bytes = usize::try_from(cfg.arena_bytes).map_err(|_| Error::InvalidConfig)?;
     }
     if cfg.has_extrinsic != 0 {
-        let m = Matrix3::from_row_slice(&cfg.extrinsic);
-        let orthonormal = (m.transpose() * m - Matrix3::identity()).norm() <= 1e-4;
-        if !(m.iter().all(|v| v.is_finite()) && orthonormal && m.determinant() > 0.0) {
-            return Err(Error::InvalidConfig);
+        ec.extrinsic = Some(rotation(&cfg.extrinsic).ok_or(Error::InvalidConfig)?);
+    }
+    match cfg.refine {
+        0 => {}
+        1 => ec.refine = RefineConfig::off(ec.refine.sensor),
+        2 => {
+            let it = u8::try_from(cfg.refine_iterations).map_err(|_| Error::InvalidConfig)?;
+            let st = u16::try_from(cfg.refine_stride).map_err(|_| Error::InvalidConfig)?;
+            ec.refine = RefineConfig::projective(ec.refine.sensor, it, st);
+            ec.refine.validate()?;
         }
-        ec.extrinsic = Some(Rotation3::from_matrix_unchecked(m));
+        _ => return Err(Error::InvalidConfig),
     }
     Ok(ec)
+}
+
+/// A rotation from 9 row-major floats: finite, orthonormal to 1e-4, det +1.
+fn rotation(m: &[f32; 9]) -> Option<Rotation3<f32>> {
+    let m = Matrix3::from_row_slice(m);
+    let orthonormal = (m.transpose() * m - Matrix3::identity()).norm() <= 1e-4;
+    (m.iter().all(|v| v.is_finite()) && orthonormal && m.determinant() > 0.0)
+        .then(|| Rotation3::from_matrix_unchecked(m))
 }
 
 /// Fills `out` with the defaults of `sensor` (a `lidarpose_sensor`).
@@ -204,6 +238,9 @@ pub unsafe extern "C" fn lidarpose_config_default(sensor: u32, out: *mut Config)
             extrinsic: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
             frame_period_ns: 0,
             arena_bytes: 0,
+            refine: RefineMode::Default as u32,
+            refine_iterations: 6,
+            refine_stride: 6,
         };
         // SAFETY: `out` is non-null and writable per the contract.
         unsafe { out.write(cfg) };
@@ -293,10 +330,42 @@ pub unsafe extern "C" fn lidarpose_push_scan(
     t_ns: u64,
     out: *mut CEstimate,
 ) -> Status {
+    // SAFETY: the caller's contract is this function's.
+    unsafe { lidarpose_push_scan_with_prior(handle, xyz, n, t_ns, core::ptr::null(), out) }
+}
+
+/// `lidarpose_push_scan` with a rotation prior for this scan (for example from the IMU):
+/// `rotation_prior[9]`, row-major, R of eq. 1 from the previous scan's frame into this one's
+/// in the input's sensor frame, or null for none. It seeds the refinement and is checked
+/// against the estimate (`LIDARPOSE_HEALTH_PRIOR_DISAGREES`). A prior that is not a
+/// rotation (non-finite, not orthonormal to 1e-4, det −1) is `LIDARPOSE_STATUS_INVALID_CONFIG`
+/// and changes no state.
+///
+/// # Safety
+/// As `lidarpose_push_scan`; `rotation_prior` is null or readable for 9 floats.
+#[no_mangle]
+pub unsafe extern "C" fn lidarpose_push_scan_with_prior(
+    handle: *mut Handle,
+    xyz: *const f32,
+    n: usize,
+    t_ns: u64,
+    rotation_prior: *const f32,
+    out: *mut CEstimate,
+) -> Status {
     guard(|| {
         if handle.is_null() || xyz.is_null() || out.is_null() {
             return Status::NullPointer;
         }
+        let prior = if rotation_prior.is_null() {
+            None
+        } else {
+            // SAFETY: non-null and readable for 9 floats per the contract.
+            let m = unsafe { rotation_prior.cast::<[f32; 9]>().read_unaligned() };
+            match rotation(&m) {
+                Some(r) => Some(r),
+                None => return Status::InvalidConfig,
+            }
+        };
         // SAFETY: live handle, used by one thread at a time, per the contract.
         let h = unsafe { &mut *handle };
         if h.poisoned {
@@ -305,7 +374,9 @@ pub unsafe extern "C" fn lidarpose_push_scan(
         // SAFETY: `xyz` holds 3n floats; `[f32; 3]` has the alignment of `f32`. The engine
         // refuses n = 0 and n above the capacity itself.
         let points = unsafe { core::slice::from_raw_parts(xyz.cast::<[f32; 3]>(), n) };
-        let result = catch_unwind(AssertUnwindSafe(|| h.engine.step(points, t_ns)));
+        let result = catch_unwind(AssertUnwindSafe(|| {
+            h.engine.step_with_prior(points, t_ns, prior.as_ref())
+        }));
         let estimate = match result {
             Ok(Ok(e)) => e,
             Ok(Err(e)) => return e.into(),

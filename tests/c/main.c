@@ -140,6 +140,14 @@ static void check_bad_input(lidarpose *lp, const float *good, size_t n, uint64_t
     CHECK_STATUS(lidarpose_push_scan(lp, good, n, last_t - 1, &out), LIDARPOSE_STATUS_TIME_BACKWARDS);
     CHECK(same_estimate(&out, &sentinel), "output written on failure");
     CHECK_STATUS(lidarpose_reset(NULL), LIDARPOSE_STATUS_NULL_POINTER);
+    /* A rotation prior that is not a rotation: refused, nothing written. */
+    const float not_rotation[9] = {1, 0, 0, 0, 1, 0, 0, 0, -1};
+    CHECK_STATUS(lidarpose_push_scan_with_prior(lp, good, n, last_t + 1, not_rotation, &out),
+                 LIDARPOSE_STATUS_INVALID_CONFIG);
+    const float nan_prior[9] = {NAN, 0, 0, 0, 1, 0, 0, 0, 1};
+    CHECK_STATUS(lidarpose_push_scan_with_prior(lp, good, n, last_t + 1, nan_prior, &out),
+                 LIDARPOSE_STATUS_INVALID_CONFIG);
+    CHECK(same_estimate(&out, &sentinel), "output written on failure");
 }
 
 static void check_new_failures(const char *mismatched, const char *dir) {
@@ -170,6 +178,12 @@ static void check_new_failures(const char *mismatched, const char *dir) {
     bad.has_extrinsic = 1;
     bad.extrinsic[0] = 2.0f; /* not a rotation */
     CHECK_STATUS(lidarpose_new(mismatched, &bad, &lp), LIDARPOSE_STATUS_INVALID_CONFIG);
+    lidarpose_config bad_refine = cfg;
+    bad_refine.refine = LIDARPOSE_REFINE_MODE_PROJECTIVE;
+    bad_refine.refine_iterations = 0; /* 1-16 */
+    CHECK_STATUS(lidarpose_new(mismatched, &bad_refine, &lp), LIDARPOSE_STATUS_INVALID_CONFIG);
+    bad_refine.refine = 9; /* no such mode */
+    CHECK_STATUS(lidarpose_new(mismatched, &bad_refine, &lp), LIDARPOSE_STATUS_INVALID_CONFIG);
     CHECK(lp == (lidarpose *)0x1, "handle written on failure");
     lidarpose_free(NULL); /* accepted */
 }
@@ -230,6 +244,8 @@ int main(int argc, char **argv) {
         CHECK(est.health.flags == e->flags, "frame %d: flags %u, Rust %u", k, (unsigned)est.health.flags,
               (unsigned)e->flags);
         CHECK((k == 0) == ((est.health.flags & LIDARPOSE_HEALTH_RESET) != 0), "frame %d: reset flag", k);
+        /* The shipped default refines every pair of this cratered descent. */
+        CHECK((k == 0) != ((est.health.flags & LIDARPOSE_HEALTH_REFINED) != 0), "frame %d: refined flag", k);
         CHECK(est.health.points_used > 0 && est.health.points_in == n, "frame %d: point counts", k);
     }
     CHECK(worst <= tolerance, "C and Rust poses differ by %g (tolerance %g)", worst, tolerance);
