@@ -1,10 +1,12 @@
 //! `lidarpose demo`: the README's main job. A simulated lunar descent over a terrain of the
-//! test split (never seen in training) runs through the shipped flight model; the demo prints
+//! test split (never seen in training) runs through the shipped flight model and the
+//! geometric refinement (the engine's default configuration); the demo prints
 //! the paper's metrics and the latency, and writes the estimate as TUM and MCAP (Foxglove
 //! schemas, with the scans and the ground truth) and a PNG plot against ground truth.
 
 use crate::bar;
 use clap::Args;
+use lidarpose_core::health::HEALTH_REFINED;
 use lidarpose_core::{Engine, EngineConfig};
 use lidarpose_std::replay::Recorder;
 use lidarpose_std::sim::{Descent, Scenario};
@@ -84,6 +86,7 @@ pub fn demo(args: DemoArgs) -> Result<(), String> {
     let (mut est, mut gt) = (Trajectory::default(), Trajectory::default());
     let mut latency_ms = Vec::with_capacity(frames);
     let mut refused = 0;
+    let (mut refined, mut untrusted) = (0usize, 0usize);
     for frame in descent.iter() {
         progress.inc(1);
         let points = frame.xyz();
@@ -102,6 +105,8 @@ pub fn demo(args: DemoArgs) -> Result<(), String> {
         if frame.index > 0 {
             latency_ms.push(ms);
         }
+        refined += usize::from(estimate.health.has(HEALTH_REFINED));
+        untrusted += usize::from(!estimate.health.trusted());
         recorder
             .record(
                 frame.t_ns,
@@ -128,7 +133,7 @@ pub fn demo(args: DemoArgs) -> Result<(), String> {
     let plot = trajectory_png(
         &png,
         &format!(
-            "lunar descent, terrain {}: flight model (red) against ground truth (black); T_error {:.2} %",
+            "lunar descent, terrain {}: flight model + refinement (red) against ground truth (black); T_error {:.2} %",
             args.terrain_seed, acc.t_error_pct
         ),
         &est,
@@ -141,6 +146,8 @@ pub fn demo(args: DemoArgs) -> Result<(), String> {
         "trajectory_seed": args.trajectory_seed,
         "scans": frames,
         "refused": refused,
+        "refined": refined,
+        "untrusted": untrusted,
         "accuracy": acc,
         "latency_ms": {"p50": p50, "p99": p99, "frames": latency_ms.len()},
     });
@@ -165,9 +172,13 @@ pub fn demo(args: DemoArgs) -> Result<(), String> {
         acc.rpy_mae_deg[0], acc.rpy_mae_deg[1], acc.rpy_mae_deg[2]
     );
     println!(
-        "| latency per scan, p50 / p99 (projection + network + so3) | {p50:.2} / {p99:.2} ms |"
+        "| latency per scan, p50 / p99 (projection + network + so3 + refinement) | {p50:.2} / {p99:.2} ms |"
     );
     println!("| scans refused | {refused} |");
+    println!(
+        "| estimates refined / flagged untrusted | {refined} / {untrusted} of {} |",
+        est.len()
+    );
     println!();
     println!("wrote {} ({messages} messages)", mcap.display());
     println!(

@@ -357,7 +357,10 @@ pub fn run_descent(
                         run.untrusted += usize::from(h.flags & HEALTH_UNTRUSTED != 0);
                         run.refined += usize::from(h.flags & HEALTH_REFINED != 0);
                         run.degenerate += usize::from(h.flags & HEALTH_DEGENERATE != 0);
-                        if h.flags & HEALTH_RESET == 0 && h.refine_status != 1 {
+                        // Refinement ran on this pair (applied, or judged and refused).
+                        let judged = h.flags & (HEALTH_REFINED | HEALTH_DEGENERATE) != 0
+                            || h.refine_status > 1;
+                        if h.flags & HEALTH_RESET == 0 && judged {
                             run.min_eigenvalue = run.min_eigenvalue.min(h.refine_min_eigenvalue);
                         }
                     }

@@ -53,8 +53,12 @@ pub const SEARCH_ITERATIONS: u8 = 2;
 
 /// The default [`RefineConfig::min_inlier_fraction`].
 pub const MIN_INLIER_FRACTION: f32 = 0.3;
-/// The default [`RefineConfig::min_eigenvalue`] (see its docs and models/MODEL_CARD.md).
-pub const DEGENERACY_LIMIT: f32 = 2e-5;
+/// The default [`RefineConfig::min_eigenvalue`]. Measured: a flat plane gives 0, a VLP-16
+/// spinning in pure yaw over 1 cm swells 6e-8, while the smallest over 18,558 refined frames
+/// of 100 lunar descents on unseen terrain was 3.8e-5 and over 15,490 drone frames 8.1e-3
+/// (models/MODEL_CARD.md): the limit sits 80× above the smooth case and 7× below the lunar
+/// minimum.
+pub const DEGENERACY_LIMIT: f32 = 5e-6;
 
 /// The refinement's configuration, fixed at init.
 #[derive(Copy, Clone, Debug, PartialEq)]
