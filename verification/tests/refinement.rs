@@ -220,6 +220,34 @@ fn bad_input_ends_in_documented_health_states_and_the_engine_goes_on() {
 }
 
 #[test]
+fn a_scan_with_no_point_on_the_grid_leaves_the_seed() {
+    // The engine's projection refuses such a scan first; the refiner itself says NoPoints.
+    use lidarpose_core::refine::{grid::SensorGrid, Fallback, Refiner};
+    let craters = |x: f64, y: f64| 8.0 * (x / 23.0).sin() * (y / 17.0).cos();
+    let mut r =
+        Refiner::with_owned_storage(RefineConfig::projective(SensorGrid::flash_128(), 6, 6))
+            .unwrap();
+    r.prepare(&flash_scan(&nadir(0.0, 0.0, 300.0), &craters));
+    r.commit();
+    let behind: Vec<[f32; 3]> = flash_scan(&nadir(1.0, 0.0, 300.0), &craters)
+        .iter()
+        .map(|p| [p[0], p[1], -p[2]])
+        .collect();
+    assert_eq!(r.prepare(&behind), 0);
+    let seed = RelativePose {
+        rotation: Rotation3::identity(),
+        translation: Vector3::new(-1.0, 0.0, 0.0),
+    };
+    let out = r.refine(&seed);
+    assert_eq!(out.fallback, Some(Fallback::NoPoints));
+    assert_eq!(out.relative, seed);
+    // And a scan on the grid again is refined against the last committed one.
+    r.prepare(&flash_scan(&nadir(1.0, 0.0, 300.0), &craters));
+    let good = r.refine(&seed);
+    assert!(good.applied(), "{good:?}");
+}
+
+#[test]
 fn a_rotation_prior_seeds_the_refinement_and_a_wrong_one_is_flagged() {
     let (mut on, _) = engines(Scenario::LunarDescent, "flight.onnx");
     let spec = lidarpose_verify::run::split_descents(
