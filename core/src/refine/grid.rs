@@ -61,6 +61,17 @@ impl SensorGrid {
         }
     }
 
+    /// The Velodyne HDL-32E: 32 rings from −30.67° in 1.333° steps (to +10.67°), 2170
+    /// columns (0.166°, its firing interval at 10 Hz).
+    pub fn hdl32e() -> SensorGrid {
+        SensorGrid::Spinning {
+            rings: 32,
+            columns: 2170,
+            first_elevation_deg: -30.67,
+            elevation_step_deg: 41.34 / 31.0,
+        }
+    }
+
     /// (rows, columns).
     pub fn dims(&self) -> (usize, usize) {
         match *self {
