@@ -299,4 +299,20 @@ fn a_rotation_prior_seeds_the_refinement_and_a_wrong_one_is_flagged() {
     println!("3° prior: {:?}", bad.health);
     assert!(!bad.health.trusted());
     assert!(bad.health.flags & (HEALTH_PRIOR_DISAGREES | HEALTH_NETWORK_DISAGREES) != 0);
+
+    // With the refinement off the prior seeds nothing but is still checked, against the
+    // network's rotation: 3° off is flagged, the true rotation is not.
+    let (_, mut plain) = engines(Scenario::LunarDescent, "flight.onnx");
+    plain.step(&frames[0].xyz(), frames[0].t_ns).unwrap();
+    let gt = RelativePose::between(&frames[0].w_t_l, &frames[1].w_t_l);
+    let wrong = plain
+        .step_with_prior(&frames[1].xyz(), frames[1].t_ns, Some(&(tilt(3.0) * gt.rotation)))
+        .unwrap();
+    assert!(wrong.health.has(HEALTH_PRIOR_DISAGREES), "{:?}", wrong.health);
+    assert!(!wrong.health.has(HEALTH_REFINED));
+    let gt = RelativePose::between(&frames[1].w_t_l, &frames[2].w_t_l);
+    let right = plain
+        .step_with_prior(&frames[2].xyz(), frames[2].t_ns, Some(&gt.rotation))
+        .unwrap();
+    assert!(!right.health.has(HEALTH_PRIOR_DISAGREES), "{:?}", right.health);
 }

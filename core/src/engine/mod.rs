@@ -296,7 +296,8 @@ impl Engine {
     /// [`Engine::step`] with a rotation prior for this frame (for example from the IMU): R
     /// of eq. 1 in the input's sensor frame, from the previous scan's frame into this one's.
     /// It seeds the refinement in place of the network's rotation and is checked against
-    /// the final estimate ([`crate::health::HEALTH_PRIOR_DISAGREES`]).
+    /// the final estimate ([`crate::health::HEALTH_PRIOR_DISAGREES`]); with the refinement
+    /// off it is only checked, against the network's.
     pub fn step_with_prior(
         &mut self,
         points: &[[f32; 3]],
@@ -442,6 +443,11 @@ impl Engine {
         if self.refiner.enabled() {
             relative = self.refined(relative, prior, &mut health);
             times.refine_ns += elapsed_ns(so3_done, Instant::now());
+        } else if let Some(p) = prior {
+            // No refinement to seed: the prior is still checked against the network.
+            if angle_between_deg(p, &relative.rotation) > HEALTH_DISAGREEMENT_DEG {
+                health.flags |= HEALTH_PRIOR_DISAGREES;
+            }
         }
         let mut next = self.accumulator;
         let pose = next.push(&relative);

@@ -267,6 +267,7 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Refiner<B> {
         let r_t = seed.rotation.matrix().transpose();
         let mut a: Transform = (r_t, -(r_t * seed.translation));
         let mut last = None;
+        let mut solved = true;
         for it in 0..iterations {
             let search = it < SEARCH_ITERATIONS;
             let n = accumulate(
@@ -282,7 +283,10 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Refiner<B> {
             last = Some(n);
             match step {
                 Some(d) => a = apply(&a, &d),
-                None => break,
+                None => {
+                    solved = false;
+                    break;
+                }
             }
         }
         let Some(n) = last else {
@@ -310,6 +314,9 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Refiner<B> {
         }
         if inliers < self.cfg.min_inlier_fraction {
             return not_applied(Fallback::FewInliers, inliers, eig, residual);
+        }
+        if !solved {
+            return not_applied(Fallback::Singular, inliers, eig, residual);
         }
         // Back to eq. 1 (k−1 → k), the rotation re-orthonormalized after the f32 updates.
         let Ok(r) = crate::so3::nearest_rotation(&a.0.transpose()) else {
