@@ -11,6 +11,7 @@
 use crate::bar;
 use crate::demo::shipped_model;
 use clap::{Args, ValueEnum};
+use lidarpose_core::refine::{grid::SensorGrid, RefineConfig};
 use lidarpose_core::so3::rotation_from_rpy;
 use lidarpose_core::{Engine, EngineConfig};
 use lidarpose_std::io::{read_tum, TumWriter};
@@ -29,6 +30,18 @@ pub enum SensorArg {
     Vlp16,
 }
 
+/// The refinement of a replay.
+#[derive(Copy, Clone, ValueEnum)]
+pub enum RefineArg {
+    /// The sensor profile's (its own grid, 6 iterations, stride 6).
+    Default,
+    /// Off: the network's pose.
+    Off,
+    /// On the Velodyne HDL-32E's grid (32 rings, −30.67° to +10.67°), for data from that
+    /// sensor through the VLP-16 profile.
+    Hdl32e,
+}
+
 /// Options of `lidarpose replay`.
 #[derive(Args)]
 pub struct ReplayArgs {
@@ -45,6 +58,9 @@ pub struct ReplayArgs {
     /// Sensor profile.
     #[arg(long, value_enum, default_value = "flash")]
     sensor: SensorArg,
+    /// The geometric refinement after the network (its grid must be the recording sensor's).
+    #[arg(long, value_enum, default_value = "default")]
+    refine: RefineArg,
     /// Rotation from the input's sensor frame to the model's, as roll,pitch,yaw in degrees
     /// (intrinsic Z-Y-X), for data recorded in another frame convention or mount.
     #[arg(long, value_delimiter = ',', num_args = 3)]
@@ -97,6 +113,11 @@ pub fn replay(args: ReplayArgs) -> Result<(), String> {
         SensorArg::Flash => (EngineConfig::flash_lunar(), "flight.onnx"),
         SensorArg::Vlp16 => (EngineConfig::vlp16_drone(), "flight_drone.onnx"),
     };
+    match args.refine {
+        RefineArg::Default => {}
+        RefineArg::Off => cfg.refine = RefineConfig::off(cfg.refine.sensor),
+        RefineArg::Hdl32e => cfg.refine.sensor = SensorGrid::hdl32e(),
+    }
     if let Some(rpy) = &args.extrinsic {
         let r = |i: usize| rpy.get(i).copied().unwrap_or(0.0).to_radians();
         cfg.extrinsic = Some(rotation_from_rpy(r(0), r(1), r(2)));

@@ -306,13 +306,25 @@ fn a_rotation_prior_seeds_the_refinement_and_a_wrong_one_is_flagged() {
     plain.step(&frames[0].xyz(), frames[0].t_ns).unwrap();
     let gt = RelativePose::between(&frames[0].w_t_l, &frames[1].w_t_l);
     let wrong = plain
-        .step_with_prior(&frames[1].xyz(), frames[1].t_ns, Some(&(tilt(3.0) * gt.rotation)))
+        .step_with_prior(
+            &frames[1].xyz(),
+            frames[1].t_ns,
+            Some(&(tilt(3.0) * gt.rotation)),
+        )
         .unwrap();
-    assert!(wrong.health.has(HEALTH_PRIOR_DISAGREES), "{:?}", wrong.health);
+    assert!(
+        wrong.health.has(HEALTH_PRIOR_DISAGREES),
+        "{:?}",
+        wrong.health
+    );
     assert!(!wrong.health.has(HEALTH_REFINED));
     let gt = RelativePose::between(&frames[1].w_t_l, &frames[2].w_t_l);
     let right = plain
         .step_with_prior(&frames[2].xyz(), frames[2].t_ns, Some(&gt.rotation))
         .unwrap();
-    assert!(!right.health.has(HEALTH_PRIOR_DISAGREES), "{:?}", right.health);
+    assert!(
+        !right.health.has(HEALTH_PRIOR_DISAGREES),
+        "{:?}",
+        right.health
+    );
 }
