@@ -112,3 +112,50 @@ fn replay_of_kitti_and_mcap_agree_and_a_truncated_mcap_keeps_its_outputs() {
     assert!(reader.by_ref().all(|i| i.is_ok()));
     assert!(reader.summary().complete, "the MCAP was not finished");
 }
+
+/// The second scan's position in the first one's frame, from a replay of the real HDL-32E
+/// recording with the given `--refine`.
+fn hdl32_motion(refine: &str, out: &Path) -> nalgebra::Vector3<f64> {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let mcap = root.join("shared/data/mcap/hdl32_two_scans_uncompressed.mcap");
+    assert!(
+        mcap.exists(),
+        "{} is missing: the real fixture is required",
+        mcap.display()
+    );
+    let s = |p: &Path| p.display().to_string();
+    let (ok, text) = lidarpose(&[
+        "replay",
+        "--input",
+        &s(&mcap),
+        "--sensor",
+        "vlp16",
+        "--refine",
+        refine,
+        "--out",
+        &s(out),
+    ]);
+    assert!(ok, "{text}");
+    let poses = read_tum(&out.join("poses_tum.txt")).expect("poses");
+    assert_eq!(poses.len(), 2, "{text}");
+    poses[1].1.translation.vector
+}
+
+#[test]
+fn a_real_hdl32e_pair_is_registered_by_the_refinement_on_its_own_grid() {
+    let tmp = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("replay_hdl32");
+    let _ = std::fs::remove_dir_all(&tmp);
+    // fast_gicp's estimate of the motion (../shared/data/scans/relative.txt), 0.50 m.
+    let reference = nalgebra::Vector3::new(0.485657, 0.10642, -0.0131581);
+    // The drone network was not trained on this sensor: alone, it sees almost no motion.
+    let off = hdl32_motion("off", &tmp.join("off"));
+    // Its pose seeds six iterations on the HDL-32E grid, which close most of the gap.
+    let on = hdl32_motion("hdl32e", &tmp.join("on"));
+    println!(
+        "network alone {:.3} m from the reference, refined {:.3} m",
+        (off - reference).norm(),
+        (on - reference).norm()
+    );
+    assert!((off - reference).norm() > 0.3);
+    assert!((on - reference).norm() < 0.08);
+}
