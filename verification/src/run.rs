@@ -29,6 +29,18 @@ pub struct DescentSpec {
     pub trajectory_seed: u64,
 }
 
+impl DescentSpec {
+    /// The simulated descent.
+    pub fn descent(&self) -> Result<Descent, RunError> {
+        Descent::new(self.scenario, self.terrain_seed, self.trajectory_seed).ok_or(
+            RunError::Terrain {
+                scenario: self.scenario.name(),
+                seed: self.terrain_seed,
+            },
+        )
+    }
+}
+
 fn scenario_name<S: serde::Serializer>(s: &Scenario, ser: S) -> Result<S::Ok, S::Error> {
     ser.serialize_str(s.name())
 }
@@ -316,12 +328,7 @@ pub fn run_descent(
     spec: DescentSpec,
     engines: &mut [(RowSpec, Estimator)],
 ) -> Result<DescentRun, RunError> {
-    let descent = Descent::new(spec.scenario, spec.terrain_seed, spec.trajectory_seed).ok_or(
-        RunError::Terrain {
-            scenario: spec.scenario.name(),
-            seed: spec.terrain_seed,
-        },
-    )?;
+    let descent = spec.descent()?;
     let mut rows: Vec<RowRun> = engines
         .iter_mut()
         .map(|(row, engine)| {

@@ -12,7 +12,7 @@ use crate::campaign::percentile;
 use lidarpose_core::{Engine, Error, Estimate};
 use lidarpose_std::io::kitti::{read_velodyne_bin, write_velodyne_bin};
 use lidarpose_std::sim::dataset::Split;
-use lidarpose_std::sim::{Descent, Scenario};
+use lidarpose_std::sim::Scenario;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -83,8 +83,9 @@ pub fn timing_scans(scenario: Scenario, frames: usize) -> Result<Vec<Vec<[f32; 3
         .into_iter()
         .next()
         .ok_or_else(|| TimingError::Setup("no test-split descent".into()))?;
-    let descent = Descent::new(scenario, spec.terrain_seed, spec.trajectory_seed)
-        .ok_or_else(|| TimingError::Setup("terrain generation failed".into()))?;
+    let descent = spec
+        .descent()
+        .map_err(|e| TimingError::Setup(e.to_string()))?;
     let scans: Vec<Vec<[f32; 3]>> = descent.iter().take(frames + 1).map(|f| f.xyz()).collect();
     if scans.is_empty() {
         return Err(TimingError::Setup("the descent has no scans".into()));

@@ -10,8 +10,9 @@ use lidarpose_core::health::{
 };
 use lidarpose_core::refine::RefineConfig;
 use lidarpose_core::{Engine, EngineConfig, Error, RelativePose};
+use lidarpose_std::sim::dataset::Split;
 use lidarpose_std::sim::{Descent, Flash, Scenario, Vlp16};
-use lidarpose_verify::run::engine_config;
+use lidarpose_verify::run::{engine_config, split_descents};
 use lidarpose_verify::shipped::models_dir;
 use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
@@ -86,19 +87,17 @@ fn nadir(x: f64, y: f64, z: f64) -> Isometry3<f64> {
     )
 }
 
+/// The first lunar descent of the test split.
+fn first_test_descent() -> Descent {
+    split_descents(Scenario::LunarDescent, Split::Test)[0]
+        .descent()
+        .unwrap()
+}
+
 #[test]
 fn a_cratered_descent_is_refined_never_degenerate_and_far_better_than_the_network() {
     let (mut on, mut off) = engines(Scenario::LunarDescent, "flight.onnx");
-    let spec = lidarpose_verify::run::split_descents(
-        Scenario::LunarDescent,
-        lidarpose_std::sim::dataset::Split::Test,
-    )[0];
-    let d = Descent::new(
-        Scenario::LunarDescent,
-        spec.terrain_seed,
-        spec.trajectory_seed,
-    )
-    .unwrap();
+    let d = first_test_descent();
     let (mut err_on, mut err_off, mut min_eig) = (0.0f64, 0.0f64, f32::INFINITY);
     let mut prev: Option<Isometry3<f64>> = None;
     for f in d.iter().take(30) {
@@ -250,16 +249,7 @@ fn a_scan_with_no_point_on_the_grid_leaves_the_seed() {
 #[test]
 fn a_rotation_prior_seeds_the_refinement_and_a_wrong_one_is_flagged() {
     let (mut on, _) = engines(Scenario::LunarDescent, "flight.onnx");
-    let spec = lidarpose_verify::run::split_descents(
-        Scenario::LunarDescent,
-        lidarpose_std::sim::dataset::Split::Test,
-    )[0];
-    let d = Descent::new(
-        Scenario::LunarDescent,
-        spec.terrain_seed,
-        spec.trajectory_seed,
-    )
-    .unwrap();
+    let d = first_test_descent();
     let frames: Vec<_> = d.iter().take(4).collect();
     assert_eq!(frames.len(), 4);
     on.step(&frames[0].xyz(), frames[0].t_ns).unwrap();

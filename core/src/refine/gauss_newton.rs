@@ -27,6 +27,35 @@ pub struct Normal {
     pub matched: u32,
 }
 
+impl Normal {
+    /// No term yet.
+    fn empty() -> Normal {
+        Normal {
+            h: Matrix6::zeros(),
+            g: Vector6::zeros(),
+            weight: 0.0,
+            weighted_sq: 0.0,
+            range_sum: 0.0,
+            sources: 0,
+            matched: 0,
+        }
+    }
+}
+
+/// The Jacobian row of a point-to-plane residual at point `q` with normal `n` under the left
+/// perturbation `(ω, v)`: `[(q × n)ᵀ, nᵀ]`.
+fn jacobian(q: &Vector3<f32>, n: &Vector3<f32>) -> Vector6<f64> {
+    let qxn = q.cross(n);
+    Vector6::new(
+        f64::from(qxn.x),
+        f64::from(qxn.y),
+        f64::from(qxn.z),
+        f64::from(n.x),
+        f64::from(n.y),
+        f64::from(n.z),
+    )
+}
+
 /// Tuning of the pass, in units of a cell's footprint at the point's range (`ρ ·` the grid's
 /// angular step), so that one setting holds from 1,200 m to the ground.
 #[derive(Copy, Clone, Debug, PartialEq)]
@@ -56,15 +85,7 @@ pub fn accumulate(
     let (rows, cols) = sensor.dims();
     let step = sensor.angular_step();
     let wraps = sensor.wraps();
-    let mut out = Normal {
-        h: Matrix6::zeros(),
-        g: Vector6::zeros(),
-        weight: 0.0,
-        weighted_sq: 0.0,
-        range_sum: 0.0,
-        sources: 0,
-        matched: 0,
-    };
+    let mut out = Normal::empty();
     let (r_a, t_a) = a;
     for i in (0..rows * cols).step_by(stride.max(1)) {
         let Some(p) = point(source, i) else {
@@ -120,15 +141,7 @@ pub fn accumulate(
         let res = f64::from(n.dot(&(q - Vector3::new(m[0], m[1], m[2]))));
         let k = f64::from(gates.huber * footprint);
         let w = if res.abs() <= k { 1.0 } else { k / res.abs() };
-        let qxn = q.cross(&n);
-        let j = Vector6::new(
-            f64::from(qxn.x),
-            f64::from(qxn.y),
-            f64::from(qxn.z),
-            f64::from(n.x),
-            f64::from(n.y),
-            f64::from(n.z),
-        );
+        let j = jacobian(&q, &n);
         out.h.ger(w, &j, &j, 1.0);
         out.g += j * (w * res);
         out.weight += w;
@@ -143,15 +156,7 @@ pub fn accumulate(
 /// from the newer scan's geometry alone, so that it does not depend on how good the seed was.
 /// It measures what the terrain can constrain.
 pub fn self_hessian(sensor: &SensorGrid, source: &[f32], stride: usize) -> Normal {
-    let mut out = Normal {
-        h: Matrix6::zeros(),
-        g: Vector6::zeros(),
-        weight: 0.0,
-        weighted_sq: 0.0,
-        range_sum: 0.0,
-        sources: 0,
-        matched: 0,
-    };
+    let mut out = Normal::empty();
     for i in (0..sensor.cells()).step_by(stride.max(1)) {
         let Some((p, n)) = point_normal(source, i) else {
             continue;
@@ -160,15 +165,7 @@ pub fn self_hessian(sensor: &SensorGrid, source: &[f32], stride: usize) -> Norma
             Vector3::new(p[0], p[1], p[2]),
             Vector3::new(n[0], n[1], n[2]),
         );
-        let pxn = p.cross(&n);
-        let j = Vector6::new(
-            f64::from(pxn.x),
-            f64::from(pxn.y),
-            f64::from(pxn.z),
-            f64::from(n.x),
-            f64::from(n.y),
-            f64::from(n.z),
-        );
+        let j = jacobian(&p, &n);
         out.h.ger(1.0, &j, &j, 1.0);
         out.weight += 1.0;
         out.range_sum += f64::from(p.norm());
