@@ -3,6 +3,10 @@ per-scenario Table 5-style rows (T_error, e^T, roll/pitch/yaw MAE and std), the 
 against predicting no rotation, the translation error by range band, and the bias.
 
     .venv/bin/python evaluate.py --data ../../out/dataset --checkpoint runs/flight-lunar/best.pt
+
+With `--readout-only` the checkpoint's preset is rebuilt untrained and only the direct
+alignment's linear readout is fitted on the training split (train.init_readout): the
+ablation that shows what the learned layers add to the geometric layer.
 """
 import argparse
 import json
@@ -14,7 +18,8 @@ import torch
 import data
 import metrics
 from export import load
-from train import run_sequence, to_metres
+from presets import build
+from train import init_readout, run_sequence, target_normalization, to_metres
 
 
 def angle_deg(v):
@@ -34,8 +39,16 @@ def main():
     ap.add_argument("--split", default="test")
     ap.add_argument("--scenario", default=None)
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--readout-only", action="store_true", help="the alignment's linear readout alone, fitted on train")
     a = ap.parse_args()
     model, ck = load(a.checkpoint)
+    if a.readout_only:
+        train_seqs, _ = data.load(a.data, "train", a.scenario or ("lunar-descent" if ck["projection"]["normalization"] == "range_scaled" else "drone-mockup"))
+        mean, std = target_normalization(np.concatenate([s.targets for s in train_seqs]))
+        model = build(ck["preset"], ck["projection"], mean, std)
+        init_readout(model, train_seqs, {s.name: torch.from_numpy(np.ascontiguousarray(s.images)) for s in train_seqs}, mean, std)
+        model.eval()
+        ck = dict(ck, preset=ck["preset"] + " (alignment readout only)")
     scenario = a.scenario or ("lunar-descent" if ck["projection"]["normalization"] == "range_scaled" else "drone-mockup")
     seqs, projection = data.load(a.data, a.split, scenario)
     if projection != ck["projection"]:

@@ -12,7 +12,7 @@ from pathlib import Path
 import onnx
 import torch
 
-from presets import PRESETS, PoseNet
+from presets import build
 
 CONTRACT = "1"
 
@@ -20,7 +20,7 @@ CONTRACT = "1"
 def load(checkpoint: Path):
     ck = torch.load(checkpoint, map_location="cpu", weights_only=False)
     p = ck["projection"]
-    model = PoseNet(PRESETS[ck["preset"]], p["plane_h"], p["plane_w"], ck["mean"], ck["std"])
+    model = build(ck["preset"], p, ck["mean"], ck["std"])
     model.load_state_dict(ck["state"])
     model.eval()
     return model, ck

@@ -1,5 +1,6 @@
 """Parameters and multiply-accumulates per frame (one single-step call) of each preset at a
-projection's plane size, counted from the layers' shapes (Conv2d, Linear, LSTM).
+projection's plane size, counted from the layers' shapes (Conv2d, Linear, LSTM, and the direct alignment's matrix
+products).
 
     .venv/bin/python macs.py --plane 64x64 --preset flight
 """
@@ -38,6 +39,8 @@ def macs(model, image):
             model(image, z, z)
         else:
             model(image)
+    if model.align is not None:
+        total.append(model.align.macs(model.plane_h, model.plane_w))
     return sum(total)
 
 

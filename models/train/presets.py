@@ -1,5 +1,6 @@
 """Network presets (one code path): `paper` (Table 3 exactly), `cnn-only` (Table 5's
-comparison) and `flight` (the shipped default).
+comparison) and `flight` (the shipped default); `flight-c2`/`flight-r4` and their CNN-only
+twins are the earlier designs, kept so that their runs and models stay loadable.
 
 Every preset maps the model contract's input `image` [B, 1, 6H, W] (the pair I_{k-1,k},
 I_{k-1} above I_k, eq. 6 and §3.4) to the 12 values of eq. 3, `[r11 r21 r31 r12 r22 r32
@@ -10,6 +11,9 @@ from dataclasses import dataclass
 import torch
 import torch.nn.functional as F
 from torch import nn
+
+from align import FEATURES as ALIGN_FEATURES
+from align import DirectAlignment
 
 
 @dataclass(frozen=True)
@@ -36,9 +40,17 @@ class Preset:
     correlation: int = 0
     # The correlation layer's cell size in pixels (1: full resolution).
     correlation_pool: int = 1
+    # The direct alignment of the XY plane pair (align.DirectAlignment): its features go
+    # into FC1 and, through a linear layer, straight onto the head's output, so the learned
+    # layers correct a geometric estimate instead of forming one. Empty: none; otherwise its
+    # pyramid, (cell size, Gauss–Newton steps) per level.
+    align: tuple = ()
 
 
 FLIGHT_CONVS = ((16, 3, 1, 1), (32, 3, 2, 1), (48, 3, 2, 1), (64, 3, 2, 1), (64, 3, 2, 1))
+ALIGNED_CONVS = ((16, 3, 2, 1), (32, 3, 2, 1), (48, 3, 2, 1), (64, 3, 2, 1))
+ALIGN_LEVELS = ((4, 2), (2, 2), (1, 3))
+SPARSE_LEVELS = ((4, 3), (2, 3))
 
 PRESETS = {
     # Table 3: 768x32 input; conv 5x5 s2 64/128/256 pad 3/2/2; FC 1024; LSTM 3x1000; FC 1024.
@@ -46,14 +58,25 @@ PRESETS = {
     # Table 5's CNN-only on the paper's CNN: the same CNN and FC, regression straight from FC1.
     "paper-cnn-only": Preset("paper-cnn-only", ((64, 5, 2, 3), (128, 5, 2, 2), (256, 5, 2, 2)), 1024, 0, 0, 12, False),
     # Flight: the two frames as channels, so every convolution sees the same spot of both;
-    # a deeper, narrower stack (batch-normalized); an FC bridge; two stacked LSTMs; the head.
-    # The correlation layer works on 2 × 2-pixel cells within ±2 cells (±4 pixels): at full
-    # resolution its 81 shifts cost as much in tract as the whole conv stack (about 3 ms of a
-    # 5.6 ms frame), above the 4 ms budget; see models/MODEL_CARD.md.
-    "flight": Preset("flight", FLIGHT_CONVS, 256, 2, 192, 12, True, True, True, 2, 2),
+    # a deeper, narrower stack (batch-normalized); an FC bridge; two stacked LSTMs; the head;
+    # and the direct alignment of the XY pair feeding FC1 and the output. It replaces the
+    # correlation layer, and the conv stack is strided from its first layer (8.8 M MACs
+    # against 38 M), which pays for the alignment's time in tract.
+    "flight": Preset("flight", ALIGNED_CONVS, 256, 2, 192, 12, True, True, True, align=ALIGN_LEVELS),
     # The shipped CNN-only comparison (Table 5's ablation on the flight network): the same
-    # CNN and FC bridge, the LSTMs replaced by one FC layer of the same width, no state.
-    "cnn-only": Preset("cnn-only", FLIGHT_CONVS, 256, 0, 192, 12, True, True, True, 2, 2),
+    # CNN, alignment and FC bridge, the LSTMs replaced by one FC layer of the same width.
+    "cnn-only": Preset("cnn-only", ALIGNED_CONVS, 256, 0, 192, 12, True, True, True, align=ALIGN_LEVELS),
+    # The same for the drone's VLP-16, whose boresight plane holds one column per ring with
+    # gaps between them: the alignment stops at 2 × 2-pixel cells, which bridge the gaps (on
+    # drone validation, full-resolution steps made the linear readout fail).
+    "flight-sparse": Preset("flight-sparse", ALIGNED_CONVS, 256, 2, 192, 12, True, True, True, align=SPARSE_LEVELS),
+    "cnn-only-sparse": Preset("cnn-only-sparse", ALIGNED_CONVS, 256, 0, 192, 12, True, True, True, align=SPARSE_LEVELS),
+    # The second design (shipped for the lunar scenario until the alignment layer): the
+    # correlation layer on 2 × 2-pixel cells within ±2 cells (±4 pixels). At full resolution
+    # its 81 shifts cost as much in tract as the whole conv stack (about 3 ms of a 5.6 ms
+    # frame), above the 4 ms budget; see models/MODEL_CARD.md.
+    "flight-c2": Preset("flight-c2", FLIGHT_CONVS, 256, 2, 192, 12, True, True, True, 2, 2),
+    "cnn-only-c2": Preset("cnn-only-c2", FLIGHT_CONVS, 256, 0, 192, 12, True, True, True, 2, 2),
     # The first flight design (the shipped drone models): the correlation layer at full
     # resolution within ±4 pixels.
     "flight-r4": Preset("flight-r4", FLIGHT_CONVS, 256, 2, 192, 12, True, True, True, 4),
@@ -117,7 +140,7 @@ class PoseNet(nn.Module):
     """CNN (+ LSTM) of a preset. `forward(image, h, c)` takes a batch of single steps;
     `sequence(images, state)` runs [B, T, 1, 6H, W] for training."""
 
-    def __init__(self, preset: Preset, plane_h: int, plane_w: int, target_mean, target_std):
+    def __init__(self, preset: Preset, plane_h: int, plane_w: int, target_mean, target_std, boresight=0):
         super().__init__()
         self.preset = preset
         self.plane_h, self.plane_w = plane_h, plane_w
@@ -143,6 +166,16 @@ class PoseNet(nn.Module):
             skips += self.corr.features
         else:
             self.corr = None
+        if preset.align:
+            self.align = DirectAlignment(plane_h, plane_w, preset.align, boresight)
+            # A fixed standardization of the features (set from the training split by
+            # train.init_readout, with the least-squares readout `align_out`).
+            self.register_buffer("align_mean", torch.zeros(ALIGN_FEATURES))
+            self.register_buffer("align_std", torch.ones(ALIGN_FEATURES))
+            self.align_out = nn.Linear(ALIGN_FEATURES, 12)
+            skips += ALIGN_FEATURES
+        else:
+            self.align = None
         self.fc1 = nn.Sequential(nn.Linear(c_in * h * w + skips, preset.fc), nn.ReLU(inplace=True))
         if preset.lstm_layers:
             self.lstm = nn.LSTM(preset.fc, preset.lstm_hidden, preset.lstm_layers, batch_first=True)
@@ -169,19 +202,32 @@ class PoseNet(nn.Module):
                 image = torch.cat([older, newer, (newer - older) * both], dim=1)
             else:
                 image = torch.cat([older, newer], dim=1)
-        x, pooled = image, []
+        x, pooled, direct = image, [], None
         if self.corr is not None:
             pooled.append(self.corr_norm(self.corr(older, newer)))
+        if self.align is not None:
+            # Standardized and clipped, so that a pair the alignment could not fit cannot
+            # blow up the layers after it.
+            a = self.aligned(older, newer)
+            pooled.append(a)
+            direct = self.align_out(a)
         for block in self.cnn:
             x = block(x)
             if self.preset.pooled_skips:
                 # Per-plane means: the map's three vertical thirds are XY, XZ, YZ.
                 c, hh, ww = x.shape[1:]
                 pooled.append(x.reshape(b, c, 3, (hh // 3) * ww).mean(dim=3).reshape(b, 3 * c))
-        return self.fc1(torch.cat([x.reshape(b, -1)] + pooled, dim=1))
+        return self.fc1(torch.cat([x.reshape(b, -1)] + pooled, dim=1)), direct
 
-    def normalized(self, out):
-        return out[..., :12]
+    def aligned(self, older, newer):
+        """The standardized, clipped alignment features of a batch of pairs."""
+        b = older.shape[0]
+        raw = self.align(older.reshape(b, 3, self.plane_h, self.plane_w), newer.reshape(b, 3, self.plane_h, self.plane_w))
+        return ((raw - self.align_mean) / self.align_std).clamp(-8.0, 8.0)
+
+    def normalized(self, out, direct=None):
+        out = out[..., :12]
+        return out if direct is None else out + direct
 
     def denormalize(self, y):
         return y * self.target_std + self.target_mean
@@ -189,18 +235,33 @@ class PoseNet(nn.Module):
     def sequence(self, images, state=None):
         """images [B, T, 1, 6H, W] -> normalized outputs [B, T, 12], new state."""
         b, t = images.shape[:2]
-        f = self.features(images.reshape(b * t, *images.shape[2:])).reshape(b, t, -1)
+        f, direct = self.features(images.reshape(b * t, *images.shape[2:]))
+        f = f.reshape(b, t, -1)
+        direct = None if direct is None else direct.reshape(b, t, 12)
         if self.lstm is not None:
             f, state = self.lstm(f, state)
-        return self.normalized(self.head(f)), state
+        return self.normalized(self.head(f), direct), state
 
     def forward(self, image, h=None, c=None):
         """One step, as exported: image [B,1,6H,W], h/c [layers,B,hidden] -> pose [B,12], h1, c1."""
-        f = self.features(image)
+        f, direct = self.features(image)
         if self.lstm is None:
-            return self.denormalize(self.normalized(self.head(f)))
+            return self.denormalize(self.normalized(self.head(f), direct))
         y, (h1, c1) = self.lstm(f.unsqueeze(1), (h, c))
-        return self.denormalize(self.normalized(self.head(y[:, 0]))), h1, c1
+        return self.denormalize(self.normalized(self.head(y[:, 0]), direct)), h1, c1
+
+
+def boresight_plane(projection):
+    """The plane that looks along the boresight (the window centre's axis): XY for the
+    lunar flash (centre on +z), YZ for the drone's VLP-16 (centre on +x)."""
+    axis = max(range(3), key=lambda i: abs(projection["centre"][i]))
+    return {2: 0, 1: 1, 0: 2}[axis]
+
+
+def build(preset_name, projection, mean, std):
+    """The network of a preset for a projection (as train.py, export.py and evaluate.py make it)."""
+    return PoseNet(PRESETS[preset_name], projection["plane_h"], projection["plane_w"], mean, std,
+                   boresight_plane(projection))
 
 
 def count(model):

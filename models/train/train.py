@@ -18,7 +18,7 @@ import torch
 
 import data
 import metrics
-from presets import PRESETS, PoseNet, count
+from presets import PRESETS, build, count
 
 
 class Streams:
@@ -80,6 +80,37 @@ def pose_loss(out, target, mask, t_weight):
     se = (out - target) ** 2
     per = se[..., :9].mean(dim=-1) + t_weight * se[..., 9:].mean(dim=-1)
     return (per * mask).sum() / mask.sum().clamp(min=1.0)
+
+
+def init_readout(model, seqs, images_t, mean, std):
+    """Start the alignment presets from the alignment's linear readout: standardize its
+    features over the training split, fit `align_out` to the normalized targets by least
+    squares, and zero the head's last layer, so that the first step's prediction is that
+    readout and the learned layers train its correction (an untrained readout learns its
+    O(1) weights at Adam's ~1e-3 per step: after 3 epochs the network was still at 10–12 %
+    val T_error, where the readout alone is at 0.5 %)."""
+    with torch.no_grad():
+        raw, ys = [], []
+        for s in seqs:
+            im = images_t[s.name]
+            b = im.shape[0]
+            older, newer = im.reshape(b, 2, 3 * model.plane_h, model.plane_w).split(1, dim=1)
+            raw.append(model.align(older.reshape(b, 3, model.plane_h, model.plane_w), newer.reshape(b, 3, model.plane_h, model.plane_w)))
+            ys.append(torch.from_numpy((s.targets - mean) / std))
+        raw, ys = torch.cat(raw), torch.cat(ys).float()
+        model.align_mean.copy_(raw.mean(dim=0))
+        model.align_std.copy_(raw.std(dim=0) + 1e-12)
+        a = ((raw - model.align_mean) / model.align_std).clamp(-8.0, 8.0)
+        x = torch.cat([a, torch.ones(len(a), 1)], dim=1).double()
+        coef = torch.linalg.lstsq(x, ys.double()).solution.float()  # [F + 1, 12]
+        model.align_out.weight.copy_(coef[:-1].T)
+        model.align_out.bias.copy_(coef[-1])
+        last = model.head if isinstance(model.head, torch.nn.Linear) else model.head[-1]
+        last.weight.zero_()
+        last.bias.zero_()
+        resid = ((x.float() @ coef - ys) ** 2).mean(dim=0)
+    print("linear readout of the alignment on the training split, normalized MSE per eq. 3 value: "
+          + " ".join(f"{v:.3f}" for v in resid.tolist()), flush=True)
 
 
 def run_sequence(model, s, images_t):
@@ -144,10 +175,12 @@ def main():
     if vproj != projection:
         raise ValueError("train and val were made with different projections")
     mean, std = target_normalization(np.concatenate([s.targets for s in train]))
-    model = PoseNet(PRESETS[args.preset], projection["plane_h"], projection["plane_w"], mean, std)
+    model = build(args.preset, projection, mean, std)
     print(f"{args.preset}: {count(model):,} parameters; {len(train)} train / {len(val)} val sequences; "
           f"{sum(len(s.targets) for s in train)} train pairs")
     images_t = {s.name: torch.from_numpy(np.ascontiguousarray(s.images)) for s in train + val}
+    if model.align is not None:
+        init_readout(model, train, images_t, mean, std)
     opt = torch.optim.Adam(model.parameters(), lr=args.lr)
     mean_t, std_t = torch.from_numpy(mean), torch.from_numpy(std)
     history, best, bad = [], math.inf, 0
