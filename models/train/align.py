@@ -1,10 +1,10 @@
-"""Direct alignment of the boresight (XY) plane pair, in the graph: the flight presets' first
-stage (issue #4).
+"""Direct alignment of the boresight plane pair (XY for the flash, YZ for the drone's VLP-16),
+in the graph: the flight presets' first stage (issue #4).
 
-The XY plane of a pair is two depth maps of the same ground. A lateral translation shifts
+The boresight plane of a pair is two depth maps of the same ground. A lateral translation shifts
 the map, a boresight translation offsets its depth, a rotation about a lateral axis shifts
 it *and* tilts its depth by a ramp (z' ≈ z ± θ·y, the only cue that tells that rotation from
-the lateral translation, measured in MODEL_CARD.md "Why the first design fell short"), and a
+the lateral translation, measured in MODEL_CARD.md, "Why the earlier design fell short"), and a
 rotation about the boresight turns it. This layer fits those effects by Gauss–Newton on
 the depth difference (a Lucas–Kanade alignment, Baker & Matthews 2004):
 
@@ -12,21 +12,23 @@ the depth difference (a Lucas–Kanade alignment, Baker & Matthews 2004):
 
 with u the accumulated shift of the older map in pixels, (c, α, β) the depth offset and
 ramps, X, Y the centred pixel coordinates. It runs coarse to fine from u = 0 over `levels`
-((cell size, steps): 4 × 4-pixel cells, then 2 × 2, then full resolution), so a shift of
-several pixels is first met where it is under a cell. (Starting instead from the best
-whole-cell shift of a search, as `PairCorrelation` does, was worse on validation and cost
-more.) The gradient is the mean of both maps' (efficient second-order minimization).
+((cell size, steps); the flash's default is one step on 4 × 4-pixel cells, one on 2 × 2 and
+two at full resolution), so a shift of several pixels is first met where it is under a cell.
+(Starting instead from the best whole-cell shift of a search, as `PairCorrelation` does, was
+worse on validation and cost more; more steps per level gained nothing.) The gradient is the
+mean of both maps' (efficient second-order minimization).
 
 The older map is warped by bilinear interpolation written as two banded matrix products,
 W_r(u_r) · a · W_c(u_c)ᵀ with W(u)[i, j] = max(0, 1 − |i − j − u|), so the graph exports to
-plain ONNX (MatMul, Abs, Relu) that tract runs. The 6 × 6 normal equations are solved by an
-unrolled Gauss–Jordan elimination with Jacobi scaling and a small ridge; each step is clipped
-to ±2 cells of its level. The layer has no weights.
+plain ONNX (MatMul, Abs, Relu) that tract runs; the interpolation is normalized by the warped
+mask, and every pixel weight is continuous in the shift. The 6 × 6 normal equations are
+summed and solved in f64 by an unrolled Gauss–Jordan elimination with Jacobi scaling and a
+small ridge; each step is clipped to ±2 cells of its level. The layer has no weights.
 
 Its outputs per pair, `FEATURES` of them: u_r, u_c (full-resolution pixels), c, α, β, γ, the
 rms residual of the last fit, the fraction of pixels used and the rms residual of the first
-(coarsest) fit. On the lunar validation split a *linear* readout of them (7 coefficients per
-motion component) predicts the rotation about x, y, z with R² 0.98 / 0.99 / 0.77 and the
+(coarsest) fit. On the lunar validation split a *linear* readout of the first six (fitted on
+the training split, 7 coefficients per motion component) predicts the rotation about x, y, z with R² 0.98 / 0.99 / 0.77 and the
 translation with 0.90 / 0.99 / 1.00; the learned layers correct it.
 """
 import torch
@@ -58,10 +60,10 @@ def solve(a, b, ridge=1e-4):
     unrolled (static indices only). Jacobi scaling first; `ridge` (relative to the scaled unit
     diagonal) keeps an unobservable unknown at 0 instead of dividing by zero."""
     k = a.shape[-1]
-    s = torch.rsqrt((a * torch.eye(k)).sum(dim=2) + 1e-20)  # [B, k], 1/√diag
-    m = a * s.unsqueeze(2) * s.unsqueeze(1) + ridge * torch.eye(k)
+    eye = torch.eye(k, dtype=a.dtype)
+    s = torch.rsqrt((a * eye).sum(dim=2) + 1e-20)  # [B, k], 1/√diag
+    m = a * s.unsqueeze(2) * s.unsqueeze(1) + ridge * eye
     aug = torch.cat([m, (b * s).unsqueeze(2)], dim=2)  # [B, k, k+1]
-    eye = torch.eye(k)
     for j in range(k):
         e = eye[j].view(1, k, 1)
         row = aug[:, j : j + 1, :] / aug[:, j : j + 1, j : j + 1]
@@ -70,7 +72,7 @@ def solve(a, b, ridge=1e-4):
 
 
 class DirectAlignment(nn.Module):
-    def __init__(self, plane_h, plane_w, levels=((4, 2), (2, 2), (1, 3)), plane=0):
+    def __init__(self, plane_h, plane_w, levels=((4, 1), (2, 1), (1, 2)), plane=0):
         super().__init__()
         self.plane = plane
         for p, _ in levels:
@@ -84,8 +86,17 @@ class DirectAlignment(nn.Module):
         n, mn = masked_pool(n, mn, p)
         h, w = a.shape[1:]
         wr, wc = warp_matrix(u[:, 0] / p, h), warp_matrix(u[:, 1] / p, w)
-        aw = wr @ a @ wc.transpose(1, 2)
-        mw = (wr @ ma @ wc.transpose(1, 2) > 0.999).float()
+        # The warp interpolates over the older map's returns only (normalized by the warped
+        # mask), and a pixel's weight falls from 1 to 0 as the part of its footprint without
+        # returns grows from 0 to 10 %. Every weight is a continuous function of the shift, so
+        # the two runtimes' rounding differences cannot flip a pixel in or out of the fit (a
+        # hard threshold did, and moved the pose by 1e-6 between tract and onnxruntime).
+        # The map and its mask go through the same two products, stacked (fewer, larger
+        # products run faster in tract).
+        both = wr.unsqueeze(1) @ torch.stack([a, ma], dim=1) @ wc.transpose(1, 2).unsqueeze(1)
+        aw, mw = both[:, 0], both[:, 1]
+        aw = aw / mw.clamp(min=1e-3)
+        mw = ((mw - 0.9) * 10.0).clamp(0.0, 1.0)
         # Central differences on the interior; a pixel counts where it and its four
         # neighbours have warped returns and the newer map has one.
         ok = mw[:, 1:-1, 1:-1] * mw[:, 2:, 1:-1] * mw[:, :-2, 1:-1] * mw[:, 1:-1, 2:] * mw[:, 1:-1, :-2]
@@ -104,12 +115,15 @@ class DirectAlignment(nn.Module):
         one = torch.ones_like(d)
         j = torch.stack([-gx, -gy, one, x / (h * p), y / (w * p), gx * y - gy * x], dim=1)
         b_ = d.shape[0]
-        jm = (j * ok.unsqueeze(1)).reshape(b_, UNKNOWNS, -1)
-        jf = j.reshape(b_, UNKNOWNS, -1)
-        df = d.reshape(b_, -1, 1)
+        # The normal equations are summed and solved in f64: the boresight turn is the least
+        # determined unknown, and in f32 the two runtimes' summation orders moved it (and the
+        # pose) by 1e-6.
+        jm = (j * ok.unsqueeze(1)).reshape(b_, UNKNOWNS, -1).double()
+        jf = j.reshape(b_, UNKNOWNS, -1).double()
+        df = d.reshape(b_, -1, 1).double()
         a_ = jm @ jf.transpose(1, 2)
         rhs = (jm @ df)[:, :, 0]
-        sol = solve(a_, rhs)
+        sol = solve(a_, rhs).float()
         count = ok.sum(dim=(1, 2))
         resid = ((d - (j * sol.view(b_, UNKNOWNS, 1, 1)).sum(dim=1)) ** 2 * ok).sum(dim=(1, 2))
         rms = torch.sqrt(resid / count.clamp(min=1.0) + 1e-12)

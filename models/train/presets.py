@@ -49,8 +49,8 @@ class Preset:
 
 FLIGHT_CONVS = ((16, 3, 1, 1), (32, 3, 2, 1), (48, 3, 2, 1), (64, 3, 2, 1), (64, 3, 2, 1))
 ALIGNED_CONVS = ((16, 3, 2, 1), (32, 3, 2, 1), (48, 3, 2, 1), (64, 3, 2, 1))
-ALIGN_LEVELS = ((4, 2), (2, 2), (1, 3))
-SPARSE_LEVELS = ((4, 3), (2, 3))
+ALIGN_LEVELS = ((4, 1), (2, 1), (1, 2))
+SPARSE_LEVELS = ((4, 1), (2, 2))
 
 PRESETS = {
     # Table 3: 768x32 input; conv 5x5 s2 64/128/256 pad 3/2/2; FC 1024; LSTM 3x1000; FC 1024.
