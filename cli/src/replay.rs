@@ -38,7 +38,10 @@ pub enum RefineArg {
     /// Off: the network's pose.
     Off,
     /// On the Velodyne HDL-32E's grid (32 rings, −30.67° to +10.67°), for data from that
-    /// sensor through the VLP-16 profile.
+    /// sensor through the VLP-16 profile, with 16 iterations at stride 2 (the settings
+    /// measured on the real HDL-32E pair in verification/tests/real_refinement.rs): the
+    /// drone network was never trained on that sensor, so its seed is far off, and a replay
+    /// is not held to the flight budget.
     Hdl32e,
 }
 
@@ -116,7 +119,7 @@ pub fn replay(args: ReplayArgs) -> Result<(), String> {
     match args.refine {
         RefineArg::Default => {}
         RefineArg::Off => cfg.refine = RefineConfig::off(cfg.refine.sensor),
-        RefineArg::Hdl32e => cfg.refine.sensor = SensorGrid::hdl32e(),
+        RefineArg::Hdl32e => cfg.refine = RefineConfig::projective(SensorGrid::hdl32e(), 16, 2),
     }
     if let Some(rpy) = &args.extrinsic {
         let r = |i: usize| rpy.get(i).copied().unwrap_or(0.0).to_radians();

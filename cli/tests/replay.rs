@@ -147,9 +147,9 @@ fn a_real_hdl32e_pair_is_registered_by_the_refinement_on_its_own_grid() {
     let _ = std::fs::remove_dir_all(&tmp);
     // fast_gicp's estimate of the motion (../shared/data/scans/relative.txt), 0.50 m.
     let reference = nalgebra::Vector3::new(0.485657, 0.10642, -0.0131581);
-    // The drone network was not trained on this sensor: alone, it sees almost no motion.
+    // The drone network was not trained on this sensor: alone, it is far off.
     let off = hdl32_motion("off", &tmp.join("off"));
-    // Its pose seeds six iterations on the HDL-32E grid, which close most of the gap.
+    // Its pose seeds 16 iterations on the HDL-32E grid, which close the gap.
     let on = hdl32_motion("hdl32e", &tmp.join("on"));
     println!(
         "network alone {:.3} m from the reference, refined {:.3} m",
@@ -157,5 +157,5 @@ fn a_real_hdl32e_pair_is_registered_by_the_refinement_on_its_own_grid() {
         (on - reference).norm()
     );
     assert!((off - reference).norm() > 0.3);
-    assert!((on - reference).norm() < 0.08);
+    assert!((on - reference).norm() < 0.04);
 }
