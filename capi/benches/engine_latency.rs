@@ -84,6 +84,7 @@ fn main() {
     let warm = 20;
     let cap = || Vec::with_capacity(frames);
     let (mut total, mut proj, mut net, mut so3) = (cap(), cap(), cap(), cap());
+    let (mut network, mut refine) = (cap(), cap());
     let mut calls_before = 0;
     let mut worst_residual = 0.0f32;
     let mut flagged = 0usize;
@@ -103,13 +104,18 @@ fn main() {
             proj.push(est.times.projection_ns as f64 * 1e-6);
             net.push(est.times.inference_ns as f64 * 1e-6);
             so3.push(est.times.so3_ns as f64 * 1e-6);
+            let t = est.times;
+            network.push((t.projection_ns + t.inference_ns + t.so3_ns) as f64 * 1e-6);
+            refine.push(t.refine_ns as f64 * 1e-6);
         }
     }
     let calls = system_allocator_calls() - calls_before;
-    let (p50, p99) = summary("engine step (total)", total);
-    summary("  projection", proj);
-    summary("  inference (tract)", net);
-    summary("  so3 + accumulation", so3);
+    summary("engine step (total)", total);
+    let (p50, p99) = summary("  network step", network);
+    summary("    projection", proj);
+    summary("    inference (tract)", net);
+    summary("    so3 + accumulation", so3);
+    let (refine_p50, _) = summary("  refinement", refine);
     let a = arena::stats();
     println!(
         "arena: capacity {} B, high-water {} B, overflows {}; system allocator calls in the timed frames: {calls}",
@@ -119,11 +125,13 @@ fn main() {
         "health: worst orthonormality residual {worst_residual:.4} (flag above {}), frames flagged untrusted {flagged}",
         lidarpose_core::health::HEALTH_RESIDUAL_LIMIT
     );
+    // The budgets: the network step (issue #5) and the refinement (issue #8), separately.
     println!(
-        "budget: median {p50:.3} ms (≤ 4 ms: {}), p99/median {:.3} (≤ 1.3: {})",
+        "budget: network step median {p50:.3} ms (≤ 4 ms: {}), p99/median {:.3} (≤ 1.3: {}); refinement median {refine_p50:.3} ms (≤ 2 ms: {})",
         if p50 <= 4.0 { "pass" } else { "FAIL" },
         p99 / p50,
-        if p99 / p50 <= 1.3 { "pass" } else { "FAIL" }
+        if p99 / p50 <= 1.3 { "pass" } else { "FAIL" },
+        if refine_p50 <= 2.0 { "pass" } else { "FAIL" }
     );
 
     if let Ok(python) = std::env::var("LIDARPOSE_PEER_PYTHON") {
