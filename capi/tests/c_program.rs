@@ -160,6 +160,11 @@ fn c_program_matches_the_rust_engine_and_refuses_bad_input() {
             "--errors-for-leak-kinds=definite,possible",
             "--show-leak-kinds=definite,possible",
         ])
+        // tract's optimizer reads uninitialised padding at model load (see the file).
+        .arg(format!(
+            "--suppressions={}",
+            root().join("tests/c/tract_init.supp").display()
+        ))
         .arg(&exe)
         .args(args(VALGRIND_FRAMES, "1e-3")));
     let summary: Vec<&str> = text

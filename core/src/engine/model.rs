@@ -165,6 +165,7 @@ pub(crate) fn load(bytes: &[u8], projection: &ProjectionConfig) -> Result<Loaded
             }
         }
     }
+    keep_generic_kernels();
     typed = typed
         .into_decluttered()
         .and_then(|m| m.into_optimized())
@@ -304,4 +305,14 @@ fn check_projection(
         )));
     }
     Ok(())
+}
+
+/// tract-linalg registers its generic matrix kernels (the only f64 ones, which the flight
+/// models' direct alignment uses for its normal equations) through `inventory`, from an
+/// object file that nothing else references. An ordinary static link of `liblidarpose.a`
+/// into a C program then drops that object, and the graph fails to optimize ("running pass
+/// codegen"; `capi/tests/c_program.rs` caught it). Touching one of its kernels keeps the
+/// object, and the registration with it.
+fn keep_generic_kernels() {
+    core::hint::black_box(&*tract_onnx::tract_core::tract_linalg::generic::mmm::generic_f64_4x4);
 }
