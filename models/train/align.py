@@ -116,8 +116,10 @@ class DirectAlignment(nn.Module):
         j = torch.stack([-gx, -gy, one, x / (h * p), y / (w * p), gx * y - gy * x], dim=1)
         b_ = d.shape[0]
         # The normal equations are summed and solved in f64: the boresight turn is the least
-        # determined unknown, and in f32 the two runtimes' summation orders moved it (and the
-        # pose) by 1e-6.
+        # determined unknown, and in f32 the two runtimes' summation orders moved the pose by
+        # 1e-6 and the trained LSTM's state by 2e-4 (the golden check failed). tract runs the
+        # f64 products on its generic kernels, which a static link must keep
+        # (keep_generic_kernels in core/src/engine/model.rs).
         jm = (j * ok.unsqueeze(1)).reshape(b_, UNKNOWNS, -1).double()
         jf = j.reshape(b_, UNKNOWNS, -1).double()
         df = d.reshape(b_, -1, 1).double()
