@@ -40,7 +40,7 @@ class Preset:
     correlation: int = 0
     # The correlation layer's cell size in pixels (1: full resolution).
     correlation_pool: int = 1
-    # The direct alignment of the XY plane pair (align.DirectAlignment): its features go
+    # The direct alignment of the boresight plane pair (align.DirectAlignment): its features go
     # into FC1 and, through a linear layer, straight onto the head's output, so the learned
     # layers correct a geometric estimate instead of forming one. Empty: none; otherwise its
     # pyramid, (cell size, Gauss–Newton steps) per level.
@@ -59,7 +59,7 @@ PRESETS = {
     "paper-cnn-only": Preset("paper-cnn-only", ((64, 5, 2, 3), (128, 5, 2, 2), (256, 5, 2, 2)), 1024, 0, 0, 12, False),
     # Flight: the two frames as channels, so every convolution sees the same spot of both;
     # a deeper, narrower stack (batch-normalized); an FC bridge; two stacked LSTMs; the head;
-    # and the direct alignment of the XY pair feeding FC1 and the output. It replaces the
+    # and the direct alignment of the boresight (XY) pair feeding FC1 and the output. It replaces the
     # correlation layer, and the conv stack is strided from its first layer (8.8 M MACs
     # against 38 M), which pays for the alignment's time in tract.
     "flight": Preset("flight", ALIGNED_CONVS, 256, 2, 192, 12, True, True, True, align=ALIGN_LEVELS),
