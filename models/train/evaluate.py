@@ -42,14 +42,14 @@ def main():
     ap.add_argument("--readout-only", action="store_true", help="the alignment's linear readout alone, fitted on train")
     a = ap.parse_args()
     model, ck = load(a.checkpoint)
+    scenario = a.scenario or ("lunar-descent" if ck["projection"]["normalization"] == "range_scaled" else "drone-mockup")
     if a.readout_only:
-        train_seqs, _ = data.load(a.data, "train", a.scenario or ("lunar-descent" if ck["projection"]["normalization"] == "range_scaled" else "drone-mockup"))
+        train_seqs, _ = data.load(a.data, "train", scenario)
         mean, std = target_normalization(np.concatenate([s.targets for s in train_seqs]))
         model = build(ck["preset"], ck["projection"], mean, std)
         init_readout(model, train_seqs, {s.name: torch.from_numpy(np.ascontiguousarray(s.images)) for s in train_seqs}, mean, std)
         model.eval()
         ck = dict(ck, preset=ck["preset"] + " (alignment readout only)")
-    scenario = a.scenario or ("lunar-descent" if ck["projection"]["normalization"] == "range_scaled" else "drone-mockup")
     seqs, projection = data.load(a.data, a.split, scenario)
     if projection != ck["projection"]:
         raise ValueError("the split was made with another projection than the model's")

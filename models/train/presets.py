@@ -196,7 +196,7 @@ class PoseNet(nn.Module):
     def features(self, image):
         b = image.shape[0]
         if self.preset.two_channel:
-            older, newer = image.reshape(b, 2, 3 * self.plane_h, self.plane_w).split(1, dim=1)
+            older, newer = self.pair(image)
             if self.preset.pooled_skips:
                 both = (older > 0).float() * (newer > 0).float()
                 image = torch.cat([older, newer, (newer - older) * both], dim=1)
@@ -219,11 +219,18 @@ class PoseNet(nn.Module):
                 pooled.append(x.reshape(b, c, 3, (hh // 3) * ww).mean(dim=3).reshape(b, 3 * c))
         return self.fc1(torch.cat([x.reshape(b, -1)] + pooled, dim=1)), direct
 
+    def pair(self, image):
+        """image [B, 1, 6H, W] -> I_{k-1}, I_k, each [B, 1, 3H, W]."""
+        return image.reshape(image.shape[0], 2, 3 * self.plane_h, self.plane_w).split(1, dim=1)
+
+    def raw_alignment(self, older, newer):
+        """The alignment features of a batch of pairs, as the layer gives them."""
+        b = older.shape[0]
+        return self.align(older.reshape(b, 3, self.plane_h, self.plane_w), newer.reshape(b, 3, self.plane_h, self.plane_w))
+
     def aligned(self, older, newer):
         """The standardized, clipped alignment features of a batch of pairs."""
-        b = older.shape[0]
-        raw = self.align(older.reshape(b, 3, self.plane_h, self.plane_w), newer.reshape(b, 3, self.plane_h, self.plane_w))
-        return ((raw - self.align_mean) / self.align_std).clamp(-8.0, 8.0)
+        return ((self.raw_alignment(older, newer) - self.align_mean) / self.align_std).clamp(-8.0, 8.0)
 
     def normalized(self, out, direct=None):
         out = out[..., :12]

@@ -92,10 +92,7 @@ def init_readout(model, seqs, images_t, mean, std):
     with torch.no_grad():
         raw, ys = [], []
         for s in seqs:
-            im = images_t[s.name]
-            b = im.shape[0]
-            older, newer = im.reshape(b, 2, 3 * model.plane_h, model.plane_w).split(1, dim=1)
-            raw.append(model.align(older.reshape(b, 3, model.plane_h, model.plane_w), newer.reshape(b, 3, model.plane_h, model.plane_w)))
+            raw.append(model.raw_alignment(*model.pair(images_t[s.name])))
             ys.append(torch.from_numpy((s.targets - mean) / std))
         raw, ys = torch.cat(raw), torch.cat(ys).float()
         model.align_mean.copy_(raw.mean(dim=0))
