@@ -252,25 +252,24 @@ fn a_rotation_prior_seeds_the_refinement_and_a_wrong_one_is_flagged() {
     let d = first_test_descent();
     let frames: Vec<_> = d.iter().take(4).collect();
     assert_eq!(frames.len(), 4);
+    let tilt = |deg: f32| Rotation3::from_axis_angle(&Vector3::x_axis(), deg.to_radians());
+    // Frame k with the true rotation since frame k − 1, tilted by `off` degrees, as the prior.
+    let with_prior = |engine: &mut Engine, k: usize, off: f32| {
+        let gt = RelativePose::between(&frames[k - 1].w_t_l, &frames[k].w_t_l);
+        let prior = tilt(off) * gt.rotation;
+        let est = engine
+            .step_with_prior(&frames[k].xyz(), frames[k].t_ns, Some(&prior))
+            .unwrap();
+        (est, gt)
+    };
     on.step(&frames[0].xyz(), frames[0].t_ns).unwrap();
     // The true rotation as the prior: refined, no disagreement.
-    let gt = RelativePose::between(&frames[0].w_t_l, &frames[1].w_t_l);
-    let good = on
-        .step_with_prior(&frames[1].xyz(), frames[1].t_ns, Some(&gt.rotation))
-        .unwrap();
+    let (good, _) = with_prior(&mut on, 1, 0.0);
     assert!(good.health.has(HEALTH_REFINED), "{:?}", good.health);
     assert!(!good.health.has(HEALTH_PRIOR_DISAGREES));
     // A prior 0.2° off (within the capture range: 4 m at 1.3 km, under two cell footprints):
     // the refinement corrects it, and 0.2° is within the disagreement limit.
-    let gt = RelativePose::between(&frames[1].w_t_l, &frames[2].w_t_l);
-    let tilt = |deg: f32| Rotation3::from_axis_angle(&Vector3::x_axis(), deg.to_radians());
-    let near = on
-        .step_with_prior(
-            &frames[2].xyz(),
-            frames[2].t_ns,
-            Some(&(tilt(0.2) * gt.rotation)),
-        )
-        .unwrap();
+    let (near, gt) = with_prior(&mut on, 2, 0.2);
     assert!(near.health.has(HEALTH_REFINED), "{:?}", near.health);
     assert!(!near.health.has(HEALTH_PRIOR_DISAGREES));
     let left = (near.relative.rotation.inverse() * gt.rotation)
@@ -278,14 +277,7 @@ fn a_rotation_prior_seeds_the_refinement_and_a_wrong_one_is_flagged() {
         .to_degrees();
     assert!(left < 0.05, "{left}° left of a 0.2° prior error");
     // A prior 3° off (67 m at that range, out of reach): the monitor says so.
-    let gt = RelativePose::between(&frames[2].w_t_l, &frames[3].w_t_l);
-    let bad = on
-        .step_with_prior(
-            &frames[3].xyz(),
-            frames[3].t_ns,
-            Some(&(tilt(3.0) * gt.rotation)),
-        )
-        .unwrap();
+    let (bad, _) = with_prior(&mut on, 3, 3.0);
     println!("3° prior: {:?}", bad.health);
     assert!(!bad.health.trusted());
     assert!(bad.health.flags & (HEALTH_PRIOR_DISAGREES | HEALTH_NETWORK_DISAGREES) != 0);
@@ -294,24 +286,14 @@ fn a_rotation_prior_seeds_the_refinement_and_a_wrong_one_is_flagged() {
     // network's rotation: 3° off is flagged, the true rotation is not.
     let (_, mut plain) = engines(Scenario::LunarDescent, "flight.onnx");
     plain.step(&frames[0].xyz(), frames[0].t_ns).unwrap();
-    let gt = RelativePose::between(&frames[0].w_t_l, &frames[1].w_t_l);
-    let wrong = plain
-        .step_with_prior(
-            &frames[1].xyz(),
-            frames[1].t_ns,
-            Some(&(tilt(3.0) * gt.rotation)),
-        )
-        .unwrap();
+    let (wrong, _) = with_prior(&mut plain, 1, 3.0);
     assert!(
         wrong.health.has(HEALTH_PRIOR_DISAGREES),
         "{:?}",
         wrong.health
     );
     assert!(!wrong.health.has(HEALTH_REFINED));
-    let gt = RelativePose::between(&frames[1].w_t_l, &frames[2].w_t_l);
-    let right = plain
-        .step_with_prior(&frames[2].xyz(), frames[2].t_ns, Some(&gt.rotation))
-        .unwrap();
+    let (right, _) = with_prior(&mut plain, 2, 0.0);
     assert!(
         !right.health.has(HEALTH_PRIOR_DISAGREES),
         "{:?}",
