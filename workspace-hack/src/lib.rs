@@ -1,0 +1,2 @@
+//! No code: this crate exists for its dependency features (see its Cargo.toml).
+#![no_std]
