@@ -1,0 +1,89 @@
+"""The classical reference for a scenario: frame-to-frame GICP (small_gicp) on the
+full-resolution scans of a dataset written with `--kitti`, scored with the same T_error as
+the networks (metrics.trajectory_errors). It is what MODEL_CARD.md's "Why the drone is still
+short" quotes: no training, every sequence of the dataset.
+
+    lidarpose dataset --out ../../out/dsdrone_kitti --trajectories 60 --scenario drone-mockup --kitti
+    .venv/bin/python gicp_baseline.py --data ../../out/dsdrone_kitti
+
+`--init truth` starts every registration at the true relative pose instead of the previous
+estimate: if GICP then still drifts, the bias is in its cost's minimum, not in its
+convergence.
+"""
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import small_gicp
+
+import metrics
+
+
+def eq3(t):
+    """A 4 × 4 transform as the 12 values of eq. 3 (R column-major, then t)."""
+    return np.r_[t[:3, :3].T.reshape(-1), t[:3, 3]]
+
+
+def poses(d):
+    """`W_T_L(k)` of a KITTI sequence folder, as 4 × 4."""
+    p = np.loadtxt(d / "poses.txt").reshape(-1, 3, 4)
+    return np.concatenate([p, np.tile([[[0.0, 0.0, 0.0, 1.0]]], (len(p), 1, 1))], axis=1)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--data", type=Path, required=True, help="a dataset written with --kitti")
+    ap.add_argument("--registration", default="GICP", choices=["GICP", "VGICP", "ICP", "PLANE_ICP"])
+    ap.add_argument("--downsampling", type=float, default=0.02, help="voxel size, m")
+    ap.add_argument("--max-correspondence", type=float, default=0.1, help="m")
+    ap.add_argument("--init", default="previous", choices=["previous", "truth"])
+    a = ap.parse_args()
+    t0 = time.time()
+    rows = []
+    for e in json.loads((a.data / "index.json").read_text()):
+        d = a.data / e["path"]
+        w_t_l = poses(d)
+        targets = np.load(d / "tensors" / "targets.npy")
+        scans = [np.fromfile(d / "velodyne" / f"{k:06d}.bin", dtype=np.float32).reshape(-1, 4)[:, :3].astype(np.float64)
+                 for k in range(len(w_t_l))]
+        guess, pred = np.eye(4), []
+        for k in range(1, len(w_t_l)):
+            truth = np.linalg.inv(w_t_l[k - 1]) @ w_t_l[k]  # L(k) in L(k-1)
+            init = truth if a.init == "truth" else guess
+            r = small_gicp.align(scans[k - 1], scans[k], init_T_target_source=init, registration_type=a.registration,
+                                 downsampling_resolution=a.downsampling, max_correspondence_distance=a.max_correspondence,
+                                 num_threads=2)
+            guess = r.T_target_source
+            # The targets are eq. 1's (R, T) from the older scan's frame into the newer's.
+            pred.append(eq3(np.linalg.inv(guess)))
+        pred = np.array(pred, dtype=np.float32)
+        gt = np.array([eq3(np.linalg.inv(np.linalg.inv(w_t_l[k - 1]) @ w_t_l[k])) for k in range(1, len(w_t_l))])
+        if np.abs(gt - targets).max() > 1e-5:
+            raise ValueError(f"{d}: poses.txt and targets.npy disagree")
+        true_rot = targets.copy()
+        true_rot[:, 9:] = pred[:, 9:]
+        rows.append((metrics.trajectory_errors(pred, targets)["t_error_pct"],
+                     metrics.trajectory_errors(true_rot, targets)["t_error_pct"],
+                     np.abs(pred[:, 9:] - targets[:, 9:]).mean(axis=0),
+                     targets[:, 9:].std(axis=0)))
+    report = {
+        "data": str(a.data),
+        "sequences": len(rows),
+        "registration": a.registration,
+        "downsampling_m": a.downsampling,
+        "max_correspondence_m": a.max_correspondence,
+        "init": a.init,
+        "t_error_pct_mean": float(np.mean([r[0] for r in rows])),
+        "t_error_pct_median": float(np.median([r[0] for r in rows])),
+        "t_error_pct_mean_with_true_rotation": float(np.mean([r[1] for r in rows])),
+        "translation_abs_error_mm_per_axis": (1000 * np.mean([r[2] for r in rows], axis=0)).round(2).tolist(),
+        "translation_std_mm_per_axis": (1000 * np.mean([r[3] for r in rows], axis=0)).round(2).tolist(),
+        "seconds": round(time.time() - t0),
+    }
+    print(json.dumps(report, indent=1))
+
+
+if __name__ == "__main__":
+    main()
