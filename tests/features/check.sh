@@ -6,6 +6,8 @@
 # (about 9 of a cold run's 23 minutes). This compares the resolved feature sets without
 # building anything (`cargo tree`), for the builds in .ci/run.
 set -euo pipefail
+# One collation for sort and join.
+export LC_ALL=C
 cd "$(dirname "$0")/../.."
 
 resolved() {
@@ -25,11 +27,11 @@ status=0
 check() {
   local name="$1" edges="$2"; shift 2
   local ref_edges="normal,build,dev" target_edges="${edges/,build/}"
-  for side in target all; do
+  for side in "target side" "with build-dependencies"; do
     local reference other diff
     reference="$(mktemp)"
     other="$(mktemp)"
-    if [[ $side == target ]]; then
+    if [[ $side == "target side" ]]; then
       resolved --workspace -e normal,dev >"$reference"
       resolved "$@" -e "$target_edges" >"$other"
     else
