@@ -2,9 +2,10 @@
 # Every build that CI runs must resolve each shared dependency with the same features as the
 # workspace test build: with resolver 2 a dev-dependency's features reach only the builds
 # that include dev-dependencies, and one differing feature (proptest turned on bit-vec's
-# `default`, which tract-core uses) made the demo and header steps rebuild all of tract
-# (about 9 of a cold run's 23 minutes). This compares the resolved feature sets without
-# building anything (`cargo tree`), for the builds in .ci/run.
+# `default`, which tract-core uses) made the demo, the header test and the verification
+# binary rebuild tract: a cold clean-clone .ci/run took 23 min 15 s with those rebuilds and
+# 13 min 23 s without. This compares the resolved feature sets without building anything
+# (`cargo tree`), for the builds in .ci/run; workspace-hack/ carries the fix.
 set -euo pipefail
 # One collation for sort and join.
 export LC_ALL=C
