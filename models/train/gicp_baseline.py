@@ -39,6 +39,11 @@ def main():
     ap.add_argument("--downsampling", type=float, default=0.02, help="voxel size, m")
     ap.add_argument("--max-correspondence", type=float, default=0.1, help="m")
     ap.add_argument("--init", default="previous", choices=["previous", "truth"])
+    # small_gicp's defaults (20 iterations, converged below 1 mm and 0.1° of update) stop
+    # after one step at the drone's scale (about 1 cm and 0.5° per frame): measured, its
+    # first runs here ended every registration at iteration 1.
+    ap.add_argument("--max-iterations", type=int, default=100)
+    ap.add_argument("--epsilon", type=float, default=1e-7, help="convergence: update below this (rad and m)")
     a = ap.parse_args()
     t0 = time.time()
     rows = []
@@ -54,7 +59,8 @@ def main():
             init = truth if a.init == "truth" else guess
             r = small_gicp.align(scans[k - 1], scans[k], init_T_target_source=init, registration_type=a.registration,
                                  downsampling_resolution=a.downsampling, max_correspondence_distance=a.max_correspondence,
-                                 num_threads=2)
+                                 num_threads=2, max_iterations=a.max_iterations,
+                                 rotation_epsilon=a.epsilon, translation_epsilon=a.epsilon)
             guess = r.T_target_source
             # The targets are eq. 1's (R, T) from the older scan's frame into the newer's.
             pred.append(eq3(np.linalg.inv(guess)))
@@ -75,6 +81,8 @@ def main():
         "downsampling_m": a.downsampling,
         "max_correspondence_m": a.max_correspondence,
         "init": a.init,
+        "max_iterations": a.max_iterations,
+        "epsilon": a.epsilon,
         "t_error_pct_mean": float(np.mean([r[0] for r in rows])),
         "t_error_pct_median": float(np.median([r[0] for r in rows])),
         "t_error_pct_mean_with_true_rotation": float(np.mean([r[1] for r in rows])),
