@@ -15,7 +15,7 @@ resolved() {
   # One line per external package: "name@version [features] [features]...", all the feature
   # sets it is built with (a package can be built twice, for the host and the target).
   # Workspace members, whose features are meant to differ, are left out.
-  cargo tree "$@" --format '{p} [{f}]' --prefix none 2>/dev/null |
+  cargo tree "$@" --format '{p} [{f}]' --prefix none |
     sed 's/ (\*)$//' | grep -v ' (/' | grep -v '^$' | sort -u |
     awk '{ key = $1 "@" $2; $1 = ""; $2 = ""; sub(/^  /, ""); sets[key] = sets[key] " " $0 }
          END { for (k in sets) print k sets[k] }' | sort
@@ -48,7 +48,7 @@ check() {
               if (extra != "") print "  " $1 ":" extra " (the workspace test build has" $2 ")" }')"
     rm -f "$reference" "$other"
     if [[ -n $diff ]]; then
-      echo "$name ($side side) resolves shared dependencies with other features than the workspace test build; add them to workspace-hack/Cargo.toml:"
+      echo "$name ($side) resolves shared dependencies with other features than the workspace test build; add them to workspace-hack/Cargo.toml:"
       echo "$diff"
       status=1
     fi
