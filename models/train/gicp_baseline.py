@@ -21,17 +21,6 @@ import small_gicp
 import metrics
 
 
-def eq3(t):
-    """A 4 × 4 transform as the 12 values of eq. 3 (R column-major, then t)."""
-    return np.r_[t[:3, :3].T.reshape(-1), t[:3, 3]]
-
-
-def poses(d):
-    """`W_T_L(k)` of a KITTI sequence folder, as 4 × 4."""
-    p = np.loadtxt(d / "poses.txt").reshape(-1, 3, 4)
-    return np.concatenate([p, np.tile([[[0.0, 0.0, 0.0, 1.0]]], (len(p), 1, 1))], axis=1)
-
-
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--data", type=Path, required=True, help="a dataset written with --kitti")
@@ -49,25 +38,21 @@ def main():
     rows = []
     for e in json.loads((a.data / "index.json").read_text()):
         d = a.data / e["path"]
-        w_t_l = poses(d)
+        # eq. 1's (R, T) from the older scan's frame into the newer's, one row per pair.
         targets = np.load(d / "tensors" / "targets.npy")
         scans = [np.fromfile(d / "velodyne" / f"{k:06d}.bin", dtype=np.float32).reshape(-1, 4)[:, :3].astype(np.float64)
-                 for k in range(len(w_t_l))]
+                 for k in range(len(targets) + 1)]
         guess, pred = np.eye(4), []
-        for k in range(1, len(w_t_l)):
-            truth = np.linalg.inv(w_t_l[k - 1]) @ w_t_l[k]  # L(k) in L(k-1)
-            init = truth if a.init == "truth" else guess
+        for k in range(1, len(scans)):
+            # GICP's T_target_source with the older scan as the target is the inverse.
+            init = np.linalg.inv(metrics.relative(targets[k - 1])) if a.init == "truth" else guess
             r = small_gicp.align(scans[k - 1], scans[k], init_T_target_source=init, registration_type=a.registration,
                                  downsampling_resolution=a.downsampling, max_correspondence_distance=a.max_correspondence,
                                  num_threads=2, max_iterations=a.max_iterations,
                                  rotation_epsilon=a.epsilon, translation_epsilon=a.epsilon)
             guess = r.T_target_source
-            # The targets are eq. 1's (R, T) from the older scan's frame into the newer's.
-            pred.append(eq3(np.linalg.inv(guess)))
+            pred.append(metrics.eq3(np.linalg.inv(guess)))
         pred = np.array(pred, dtype=np.float32)
-        gt = np.array([eq3(np.linalg.inv(np.linalg.inv(w_t_l[k - 1]) @ w_t_l[k])) for k in range(1, len(w_t_l))])
-        if np.abs(gt - targets).max() > 1e-5:
-            raise ValueError(f"{d}: poses.txt and targets.npy disagree")
         true_rot = targets.copy()
         true_rot[:, 9:] = pred[:, 9:]
         rows.append((metrics.trajectory_errors(pred, targets)["t_error_pct"],

@@ -18,6 +18,11 @@ def relative(v):
     return m
 
 
+def eq3(m):
+    """4x4 [R|t] -> eq. 3 vector (R column-major, t): the inverse of `relative`."""
+    return np.r_[m[:3, :3].T.reshape(-1), m[:3, 3]]
+
+
 def accumulate(rel):
     """W_T_L(k+1) = W_T_L(k) · inverse([R|t]) (eq. 1, W = L(0))."""
     poses = [np.eye(4)]
