@@ -4,6 +4,13 @@ the per-frame translation against that of the rotation, and how well one image s
 masked mean depth change of the XY plane) predicts the boresight translation.
 
     .venv/bin/python diagnose.py --data ../../out/ds240
+
+With `--checkpoint`, instead: where that model's drift comes from on its scenario (MODEL_CARD.md,
+"Why the drone is still short"): its T_error with the true rotations put in, with the true
+translations, and with its own values in one translation axis at a time, and per axis the
+spread of its translation error beside that of the motion.
+
+    .venv/bin/python diagnose.py --data ../../out/dsdrone240 --checkpoint runs/flight-drone/best.pt
 """
 import argparse
 from pathlib import Path
@@ -14,11 +21,48 @@ import data
 import metrics
 
 
+def decomposition(checkpoint, root, split):
+    """The drift of a checkpoint's predictions, split by what they get wrong."""
+    import torch
+
+    from export import load
+    from train import run_sequence, to_metres
+
+    model, ck = load(checkpoint)
+    scenario = "lunar-descent" if ck["projection"]["normalization"] == "range_scaled" else "drone-mockup"
+    seqs, projection = data.load(root, split, scenario)
+    torch.set_num_threads(2)
+    rows, err, gt = [], [], []
+    for s in seqs:
+        pred = to_metres(run_sequence(model, s, {s.name: torch.from_numpy(np.ascontiguousarray(s.images))}), s, projection)
+        truth = s.targets_m
+
+        def drift(cols):
+            """T_error with the prediction in `cols` and the truth elsewhere."""
+            mixed = truth.copy()
+            mixed[:, cols] = pred[:, cols]
+            return metrics.trajectory_errors(mixed, truth)["t_error_pct"]
+
+        rows.append([drift(list(range(12))), drift([9, 10, 11]), drift(list(range(9)))] + [drift([9 + i]) for i in range(3)])
+        err.append(pred[:, 9:] - truth[:, 9:])
+        gt.append(truth[:, 9:])
+    m = np.mean(rows, axis=0)
+    print(f"{checkpoint} on {scenario} ({split}, {len(seqs)} sequences), T_error mean %:")
+    print(f"  as predicted {m[0]:.2f}; with the true rotations {m[1]:.2f}; with the true translations {m[2]:.2f}")
+    print(f"  only one translation axis predicted: x {m[3]:.2f}, y {m[4]:.2f}, z {m[5]:.2f}")
+    e, g = np.concatenate(err), np.concatenate(gt)
+    print(f"  per-frame translation error std (m) {e.std(axis=0).round(5)} against the motion's {g.std(axis=0).round(5)}")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--data", type=Path, required=True)
     ap.add_argument("--split", default="val")
+    ap.add_argument("--checkpoint", type=Path, default=None, help="also decompose this model's drift")
     a = ap.parse_args()
+    if a.checkpoint:
+        decomposition(a.checkpoint, a.data, a.split)
+        return
     for scenario in ("lunar-descent", "drone-mockup"):
         seqs, proj = data.load(a.data, a.split, scenario)
         no_rot = [metrics.trajectory_errors(np.concatenate([np.tile(np.eye(3).reshape(-1), (len(s.targets_m), 1)),
