@@ -28,8 +28,9 @@ small ridge; each step is clipped to ±2 cells of its level. The layer has no we
 Its outputs per pair, `FEATURES` of them: u_r, u_c (full-resolution pixels), c, α, β, γ, the
 rms residual of the last fit, the fraction of pixels used and the rms residual of the first
 (coarsest) fit. On the lunar validation split a *linear* readout of the first six (fitted on
-the training split, 7 coefficients per motion component) predicts the rotation about x, y, z with R² 0.98 / 0.99 / 0.77 and the
-translation with 0.90 / 0.99 / 1.00; the learned layers correct it.
+the training split, 7 coefficients per motion component) predicts the rotation about x, y, z
+with R² 0.98 / 0.99 / 0.77 and the translation with 0.90 / 0.99 / 1.00; the learned layers
+correct it.
 """
 import torch
 import torch.nn.functional as F
