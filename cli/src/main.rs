@@ -82,6 +82,9 @@ struct SimulateArgs {
     /// Skip the MCAP recording.
     #[arg(long)]
     no_mcap: bool,
+    /// Put the drone's mock-up inside a seeded flight arena (walls, crates, tripods).
+    #[arg(long)]
+    arena: bool,
     /// Also write the training tensors (the scenario's default projection, or the flags).
     #[arg(long)]
     tensors: bool,
@@ -116,6 +119,10 @@ struct DatasetArgs {
     /// Also write the MCAP recordings.
     #[arg(long)]
     mcap: bool,
+    /// Fly the drone's mock-up inside a seeded flight arena (walls, crates, tripods) instead
+    /// of on the open floor.
+    #[arg(long)]
+    arena: bool,
     #[command(flatten)]
     projection: ProjectionArgs,
 }
@@ -138,9 +145,24 @@ struct ProjectionArgs {
     /// Normalization: metric, or range-scaled with this hysteresis.
     #[arg(long)]
     range_scaled: Option<f32>,
-    /// Window centre, "x,y,z".
-    #[arg(long, value_delimiter = ',', num_args = 3)]
-    centre: Option<Vec<f32>>,
+    /// Window centre, "x,y,z" (metres, or units of the range scale).
+    #[arg(long, value_parser = parse_centre, allow_hyphen_values = true)]
+    centre: Option<[f32; 3]>,
+}
+
+/// Parses a window centre written "x,y,z".
+fn parse_centre(text: &str) -> Result<[f32; 3], String> {
+    let values = text
+        .split(',')
+        .map(|v| v.trim().parse::<f32>())
+        .collect::<Result<Vec<f32>, _>>()
+        .map_err(|e| format!("\"{text}\": {e}"))?;
+    match values[..] {
+        [x, y, z] if values.iter().all(|v| v.is_finite()) => Ok([x, y, z]),
+        _ => Err(format!(
+            "\"{text}\": a centre is three finite numbers, \"x,y,z\""
+        )),
+    }
 }
 
 impl ProjectionArgs {
@@ -161,10 +183,8 @@ impl ProjectionArgs {
         if let Some(h) = self.range_scaled {
             cfg.normalization = Normalization::RangeScaled { hysteresis: h };
         }
-        if let Some(c) = &self.centre {
-            if let [x, y, z] = c[..] {
-                cfg.centre = [x, y, z];
-            }
+        if let Some(c) = self.centre {
+            cfg.centre = c;
         }
         cfg
     }
@@ -214,7 +234,8 @@ fn simulate(args: SimulateArgs) -> Result<(), String> {
                 scenario.name(),
                 args.terrain_seed
             );
-            dataset::terrain(scenario, args.terrain_seed).ok_or("terrain generation failed")?
+            dataset::terrain_in(scenario, args.terrain_seed, args.arena)
+                .ok_or("terrain generation failed")?
         }
     };
     let trajectory = dataset::flight(scenario, args.seed, &terrain);
@@ -257,6 +278,7 @@ fn make_dataset(args: DatasetArgs) -> Result<(), String> {
         per_terrain: args.per_terrain,
         seed: args.seed,
         only: args.scenario.map(Scenario::from),
+        arena: args.arena,
         ..DatasetConfig::default()
     };
     let outputs = SequenceOutputs {
@@ -306,6 +328,21 @@ fn main() -> ExitCode {
         Err(e) => {
             eprintln!("lidarpose: {e}");
             ExitCode::FAILURE
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_centre;
+
+    #[test]
+    fn a_centre_is_three_comma_separated_numbers() {
+        assert_eq!(parse_centre("1.4,0,0"), Ok([1.4, 0.0, 0.0]));
+        assert_eq!(parse_centre("-1, 2.5 ,-0.25"), Ok([-1.0, 2.5, -0.25]));
+        for bad in ["1,2", "1,2,3,4", "1,x,3", "", "1,NaN,3", "inf,0,0"] {
+            let err = parse_centre(bad).expect_err(bad);
+            assert!(err.contains(bad), "{bad}: {err}");
         }
     }
 }

@@ -11,6 +11,14 @@ translations, and with its own values in one translation axis at a time, and per
 spread of its translation error beside that of the motion.
 
     .venv/bin/python diagnose.py --data ../../out/dsdrone240 --checkpoint runs/flight-drone/best.pt
+
+With `--readout`, instead: the drone's direct alignment (the `-sparse` levels) run on the listed
+planes (0 XY, 1 XZ, 2 YZ) of every pair, its features' linear readout fitted by least squares on
+the training split and scored on the split (MODEL_CARD.md, "Why the drone is still short": the
+open floor against the arena): T_error, T_error with the true rotations, and the correlation of
+each translation axis with the truth.
+
+    .venv/bin/python diagnose.py --data ../../out/dsarena240 --readout 2
 """
 import argparse
 from pathlib import Path
@@ -54,12 +62,55 @@ def decomposition(checkpoint, root, split):
     print(f"  per-frame translation error std (m) {e.std(axis=0).round(5)} against the motion's {g.std(axis=0).round(5)}")
 
 
+def readout(root, split, planes):
+    """T_error of the alignment features' least-squares readout (drone, fitted on train)."""
+    import torch
+
+    from align import DirectAlignment
+    from presets import SPARSE_LEVELS
+
+    torch.set_num_threads(2)
+    train, projection = data.load(root, "train", "drone-mockup")
+    scored, _ = data.load(root, split, "drone-mockup")
+    h, w = projection["plane_h"], projection["plane_w"]
+    layers = [DirectAlignment(h, w, SPARSE_LEVELS, p) for p in planes]
+
+    def features(s):
+        pairs = torch.from_numpy(np.ascontiguousarray(s.images)).float().reshape(-1, 2, 3, h, w)
+        with torch.no_grad():
+            return torch.cat([torch.cat([layer(b[:, 0], b[:, 1]) for layer in layers], dim=1)
+                              for b in pairs.split(256)]).double().numpy()
+
+    x = np.concatenate([features(s) for s in train])
+    mean, std = x.mean(axis=0), x.std(axis=0) + 1e-12
+
+    def design(f):
+        return np.concatenate([np.clip((f - mean) / std, -8.0, 8.0), np.ones((len(f), 1))], axis=1)
+
+    coef = np.linalg.lstsq(design(x), np.concatenate([s.targets_m for s in train]), rcond=None)[0]
+    rows = []
+    for s in scored:
+        pred, truth = design(features(s)) @ coef, s.targets_m
+        true_rot = np.concatenate([truth[:, :9], pred[:, 9:]], axis=1)
+        rows.append([metrics.trajectory_errors(pred, truth)["t_error_pct"],
+                     metrics.trajectory_errors(true_rot, truth)["t_error_pct"]]
+                    + [np.corrcoef(pred[:, 9 + i], truth[:, 9 + i])[0, 1] for i in range(3)])
+    m = np.mean(rows, axis=0)
+    print(f"alignment readout of planes {planes} on {root} ({split}, {len(scored)} sequences): T_error mean "
+          f"{m[0]:.2f} %, with the true rotations {m[1]:.2f} %; translation correlation x / y / z "
+          f"{m[2]:.2f} / {m[3]:.2f} / {m[4]:.2f}")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--data", type=Path, required=True)
     ap.add_argument("--split", default="val")
     ap.add_argument("--checkpoint", type=Path, default=None, help="also decompose this model's drift")
+    ap.add_argument("--readout", default=None, help="planes to align, e.g. 2 or 0,1,2 (drone datasets)")
     a = ap.parse_args()
+    if a.readout:
+        readout(a.data, a.split, [int(p) for p in a.readout.split(",")])
+        return
     if a.checkpoint:
         decomposition(a.checkpoint, a.data, a.split)
         return

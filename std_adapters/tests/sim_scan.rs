@@ -28,12 +28,12 @@ fn small_lunar() -> LunarConfig {
 
 /// With noise off, every point placed with the sensor's ground-truth pose at its firing
 /// time lies on the terrain within 1 mm.
-fn points_lie_on_terrain(terrain: &Terrain, scenario: Scenario, sensor: Sensor) {
+fn points_lie_on_terrain(terrain: &Terrain, scenario: Scenario, sensor: Sensor) -> usize {
     let trajectory = Trajectory::random(scenario, 11);
     let mount = sensor.mount();
     let sim = Simulator::new(terrain, sensor, mount, false, 1);
     let mut rng = ChaCha8Rng::seed_from_u64(2);
-    let mut checked = 0;
+    let (mut checked, mut raised) = (0, 0);
     for frac in [0.0, 0.3, 0.7, 0.98] {
         let scan = sim.scan(&trajectory, frac * trajectory.duration(), &mut rng);
         assert!(
@@ -50,6 +50,7 @@ fn points_lie_on_terrain(terrain: &Terrain, scenario: Scenario, sensor: Sensor) 
                 .expect("the point lies over the terrain");
             worst = worst.max((w.z - z).abs());
             checked += 1;
+            raised += usize::from(w.z > 0.2);
         }
         assert!(
             worst <= 1e-3,
@@ -57,6 +58,7 @@ fn points_lie_on_terrain(terrain: &Terrain, scenario: Scenario, sensor: Sensor) 
         );
     }
     assert!(checked > 10_000);
+    raised
 }
 
 #[test]
@@ -77,6 +79,18 @@ fn drone_vlp16_points_lie_on_the_dem_despite_motion_distortion() {
         ..Vlp16::default()
     };
     points_lie_on_terrain(&terrain, Scenario::DroneMockup, Sensor::Vlp16(tilted));
+}
+
+#[test]
+fn drone_vlp16_points_lie_on_the_arena_walls_crates_and_floor() {
+    let terrain = MockupConfig::in_arena().generate(5).unwrap();
+    let raised = points_lie_on_terrain(
+        &terrain,
+        Scenario::DroneMockup,
+        Sensor::Vlp16(Vlp16::default()),
+    );
+    // Walls, crates and tripods rise above the 0.1 m mock-up: the fan sees them.
+    assert!(raised > 1000, "only {raised} points above 0.2 m");
 }
 
 #[test]

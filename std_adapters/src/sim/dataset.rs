@@ -70,6 +70,9 @@ pub struct DatasetConfig {
     /// Generate only this scenario's sequences (the same ones, with the same splits, as in
     /// the full dataset of this configuration).
     pub only: Option<Scenario>,
+    /// Fly the drone's mock-up inside the flight arena ([`MockupConfig::in_arena`]) instead
+    /// of on the open floor the shipped drone models know.
+    pub arena: bool,
 }
 
 impl Default for DatasetConfig {
@@ -80,6 +83,7 @@ impl Default for DatasetConfig {
             seed: 0,
             val_test: [0.15, 0.15],
             only: None,
+            arena: false,
         }
     }
 }
@@ -102,9 +106,16 @@ pub fn default_sensor(scenario: Scenario) -> Sensor {
     }
 }
 
-/// The terrain of a scenario and seed.
+/// The terrain of a scenario and seed (the drone's mock-up on the open floor).
 pub fn terrain(scenario: Scenario, seed: u64) -> Option<Terrain> {
+    terrain_in(scenario, seed, false)
+}
+
+/// The terrain of a scenario and seed; `arena` puts the drone's mock-up inside the flight
+/// arena (the lunar terrain has none).
+pub fn terrain_in(scenario: Scenario, seed: u64, arena: bool) -> Option<Terrain> {
     match scenario {
+        Scenario::DroneMockup if arena => MockupConfig::in_arena().generate(seed),
         Scenario::DroneMockup => MockupConfig::default().generate(seed),
         Scenario::LunarDescent => LunarConfig::default().generate(seed),
     }
@@ -217,7 +228,7 @@ pub fn run_dataset(
             let scenario = scenario_named(first.scenario).ok_or_else(|| {
                 SequenceError::Terrain(format!("unknown scenario {}", first.scenario))
             })?;
-            let terrain = terrain(scenario, first.terrain_seed).ok_or_else(|| {
+            let terrain = terrain_in(scenario, first.terrain_seed, cfg.arena).ok_or_else(|| {
                 SequenceError::Terrain(format!(
                     "{} terrain {} failed to generate",
                     first.scenario, first.terrain_seed

@@ -15,5 +15,5 @@ pub use descent::{Descent, Frame, Frames};
 pub use raycast::{Ray, Surface};
 pub use scan::{FlashImages, Scan, ScanPoint, Sensor, Simulator};
 pub use sensor::{Flash, Vlp16};
-pub use terrain::{LunarConfig, MockupConfig, Terrain};
+pub use terrain::{ArenaConfig, LunarConfig, MockupConfig, Terrain};
 pub use trajectory::{Scenario, Trajectory};

@@ -1,6 +1,8 @@
 //! The drone scenario's terrain: a 3 × 1.5 m lunar mock-up with 0.1 m of relief (the paper's
-//! CNC-milled surface, §4), lying on a flat lab floor. Seeded.
+//! CNC-milled surface, §4), lying on a flat lab floor, open or inside the flight
+//! arena ([`ArenaConfig`]). Seeded.
 
+use super::arena::ArenaConfig;
 use super::craters::CraterField;
 use super::roughness::Roughness;
 use super::{Dem, Terrain};
@@ -21,10 +23,13 @@ pub struct MockupConfig {
     pub spacing: f64,
     /// Floor side, metres, and its spacing.
     pub floor: [f64; 2],
+    /// The flight arena around it; `None` leaves the mock-up on an open floor (the scene
+    /// the shipped drone models were trained and measured on).
+    pub arena: Option<ArenaConfig>,
 }
 
 impl Default for MockupConfig {
-    /// 3 × 1.5 m, 0.1 m thick, 2 mm samples, on a 24 m floor at 2 cm.
+    /// 3 × 1.5 m, 0.1 m thick, 2 mm samples, on an open 24 m floor at 2 cm.
     fn default() -> Self {
         MockupConfig {
             size: [3.0, 1.5],
@@ -32,11 +37,20 @@ impl Default for MockupConfig {
             relief: 0.04,
             spacing: 0.002,
             floor: [24.0, 0.02],
+            arena: None,
         }
     }
 }
 
 impl MockupConfig {
+    /// The default mock-up inside the default arena.
+    pub fn in_arena() -> Self {
+        MockupConfig {
+            arena: Some(ArenaConfig::default()),
+            ..MockupConfig::default()
+        }
+    }
+
     /// Generates the mock-up of `seed` on its floor.
     pub fn generate(&self, seed: u64) -> Option<Terrain> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -51,6 +65,9 @@ impl MockupConfig {
             hurst: 0.8,
         }
         .apply(&mut floor, rng.random(), |_, _| 1.0);
+        if let Some(arena) = &self.arena {
+            arena.raise(&mut floor, [self.size[0] / 2.0, self.size[1] / 2.0], seed)?;
+        }
         let floor = Surface::new(floor);
         // The mock-up level covers the slab and a margin of floor around it, snapped to the
         // floor grid; the slab's sides are one-cell ramps.

@@ -1,6 +1,7 @@
 //! Terrain: DEMs, nested multi-resolution terrain, the lunar and mock-up generators, and
 //! loading real heightmaps.
 
+pub mod arena;
 pub mod craters;
 pub mod dem;
 pub mod load;
@@ -9,6 +10,7 @@ pub mod mockup;
 pub mod nested;
 pub mod roughness;
 
+pub use arena::ArenaConfig;
 pub use dem::{Dem, DemError};
 pub use load::{load_heightmap, HeightmapScale, LoadError};
 pub use lunar::LunarConfig;
