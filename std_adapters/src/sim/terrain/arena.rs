@@ -20,9 +20,9 @@ use std::f64::consts::PI;
 /// The arena's ranges; each seed draws one room from them.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ArenaConfig {
-    /// Room width and length ranges, metres (the shorter side first).
+    /// Room width range (its side along the room's own y axis), metres.
     pub width: [f64; 2],
-    /// Room length range, metres.
+    /// Room length range (along the room's own x axis), metres.
     pub length: [f64; 2],
     /// Wall height, metres.
     pub wall_height: f64,
@@ -77,7 +77,9 @@ impl Block {
 
 impl ArenaConfig {
     /// Raises the room of `seed` into `floor`, around a mock-up of half sides `slab` centred
-    /// on the origin. Returns `None` for an empty range or a room that does not fit the floor.
+    /// on the origin. Returns `None`, with `floor` untouched, for an inverted size or offset
+    /// range or a room that does not fit the floor. An inverted count range gives its lower
+    /// end.
     pub fn raise(&self, floor: &mut Dem, slab: [f64; 2], seed: u64) -> Option<()> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xA7E4_A000_0000_0001);
         let draw = |rng: &mut ChaCha8Rng, [lo, hi]: [f64; 2]| {
