@@ -226,6 +226,13 @@ fn simulate(args: SimulateArgs) -> Result<(), String> {
     projection
         .validate()
         .map_err(|e| format!("projection: {e}"))?;
+    if args.arena && (args.dem.is_some() || scenario != Scenario::DroneMockup) {
+        return Err(
+            "--arena puts the drone-mockup scenario's generated mock-up in a room; it does not \
+             apply to --dem or to lunar-descent"
+                .into(),
+        );
+    }
     let terrain = match &args.dem {
         Some(path) => real_terrain(path, args.dem_mpp, args.dem_vscale)?,
         None => {
