@@ -1,12 +1,12 @@
 //! The lab around the drone scenario's mock-up (paper §4.2, Fig. 18): the flight arena's walls
-//! and what stands on its floor (motion-capture tripods, crates, the ground station's
-//! benches), drawn from a seed and raised into the floor's heightfield.
+//! and what stands on its floor (motion-capture tripods, crates), drawn from a seed and raised
+//! into the floor's heightfield.
 //!
 //! The paper's VLP-16 is mounted with its spin axis horizontal (Fig. 17), so its 360° fan
 //! sweeps the floor, both walls and the air above: in the real experiment it saw the room, not
 //! only the mock-up. Without the room, the simulated scene showed a frame-to-frame sensor
 //! almost nothing of the drone's motion along its track (models/MODEL_CARD.md, "Why the drone
-//! was short on an open floor").
+//! is still short", which also measures what the room changes).
 //!
 //! Everything is a heightfield, as the ray caster needs: a wall is the floor raised by its
 //! height over one floor cell (2 cm), a crate or a tripod a raised rotated rectangle. There is
@@ -28,9 +28,9 @@ pub struct ArenaConfig {
     pub wall_height: f64,
     /// Largest offset of the room's centre from the mock-up's, metres (each axis).
     pub offset: f64,
-    /// Crates and benches: count range.
+    /// Crates: count range.
     pub crates: [usize; 2],
-    /// Motion-capture tripods along the walls: count range.
+    /// Motion-capture tripods, anywhere in the room: count range.
     pub tripods: [usize; 2],
     /// Clear margin kept around the mock-up, metres (the drone flies above it).
     pub clearance: f64,
@@ -51,21 +51,45 @@ impl Default for ArenaConfig {
     }
 }
 
-/// A raised rotated rectangle: centre, half sides, yaw and height above the floor.
+/// A raised rotated rectangle: centre, half sides, heading (sin, cos of its yaw) and height
+/// above the floor.
 #[derive(Copy, Clone, Debug, PartialEq)]
 struct Block {
     centre: [f64; 2],
     half: [f64; 2],
-    yaw: f64,
+    heading: (f64, f64),
     height: f64,
 }
 
 impl Block {
+    fn new(centre: [f64; 2], half: [f64; 2], yaw: f64, height: f64) -> Self {
+        Block {
+            centre,
+            half,
+            heading: yaw.sin_cos(),
+            height,
+        }
+    }
+
+    /// (x, y) in the rectangle's own axes, from its centre.
+    fn local(&self, x: f64, y: f64) -> (f64, f64) {
+        let (dx, dy) = (x - self.centre[0], y - self.centre[1]);
+        let (s, c) = self.heading;
+        (c * dx + s * dy, -s * dx + c * dy)
+    }
+
+    /// The point at (u, v) in the rectangle's own axes.
+    fn world(&self, u: f64, v: f64) -> [f64; 2] {
+        let (s, c) = self.heading;
+        [
+            self.centre[0] + c * u - s * v,
+            self.centre[1] + s * u + c * v,
+        ]
+    }
+
     /// Whether (x, y) lies inside the rectangle.
     fn contains(&self, x: f64, y: f64) -> bool {
-        let (dx, dy) = (x - self.centre[0], y - self.centre[1]);
-        let (s, c) = self.yaw.sin_cos();
-        let (u, v) = (c * dx + s * dy, -s * dx + c * dy);
+        let (u, v) = self.local(x, y);
         u.abs() <= self.half[0] && v.abs() <= self.half[1]
     }
 
@@ -87,18 +111,15 @@ impl ArenaConfig {
                 .then(|| rng.random_range(lo..hi))
                 .or((lo == hi).then_some(lo))
         };
-        let room = Block {
-            centre: [
-                draw(&mut rng, [-self.offset, self.offset])?,
-                draw(&mut rng, [-self.offset, self.offset])?,
-            ],
-            half: [
-                draw(&mut rng, self.length)? / 2.0,
-                draw(&mut rng, self.width)? / 2.0,
-            ],
-            yaw: rng.random_range(0.0..PI),
-            height: self.wall_height,
-        };
+        let centre = [
+            draw(&mut rng, [-self.offset, self.offset])?,
+            draw(&mut rng, [-self.offset, self.offset])?,
+        ];
+        let half = [
+            draw(&mut rng, self.length)? / 2.0,
+            draw(&mut rng, self.width)? / 2.0,
+        ];
+        let room = Block::new(centre, half, rng.random_range(0.0..PI), self.wall_height);
         let [bx0, bx1, by0, by1] = floor.bounds();
         let fits = [bx0, bx1, by0, by1]
             .iter()
@@ -111,9 +132,7 @@ impl ArenaConfig {
             let clear = self.clearance + b.radius();
             let outside_slab =
                 b.centre[0].abs() > slab[0] + clear || b.centre[1].abs() > slab[1] + clear;
-            let (s, c) = room.yaw.sin_cos();
-            let (dx, dy) = (b.centre[0] - room.centre[0], b.centre[1] - room.centre[1]);
-            let (u, v) = (c * dx + s * dy, -s * dx + c * dy);
+            let (u, v) = room.local(b.centre[0], b.centre[1]);
             let inside = u.abs() + b.radius() < room.half[0] && v.abs() + b.radius() < room.half[1];
             outside_slab && inside
         };
@@ -125,22 +144,16 @@ impl ArenaConfig {
                     rng.random_range(-room.half[0]..room.half[0]),
                     rng.random_range(-room.half[1]..room.half[1]),
                 );
-                let (s, c) = room.yaw.sin_cos();
-                let centre = [
-                    room.centre[0] + c * u - s * v,
-                    room.centre[1] + s * u + c * v,
-                ];
-                let b = make(rng, centre);
+                let b = make(rng, room.world(u, v));
                 keep_out(&b).then_some(b)
             })
         };
         let crates = rng.random_range(self.crates[0]..=self.crates[1].max(self.crates[0]));
         for _ in 0..crates {
-            let crate_at = |rng: &mut ChaCha8Rng, centre: [f64; 2]| Block {
-                centre,
-                half: [rng.random_range(0.15..0.6), rng.random_range(0.15..0.45)],
-                yaw: rng.random_range(0.0..PI),
-                height: rng.random_range(0.3..1.2),
+            let crate_at = |rng: &mut ChaCha8Rng, centre: [f64; 2]| {
+                let half = [rng.random_range(0.15..0.6), rng.random_range(0.15..0.45)];
+                let yaw = rng.random_range(0.0..PI);
+                Block::new(centre, half, yaw, rng.random_range(0.3..1.2))
             };
             blocks.extend(place(&mut rng, &crate_at));
         }
@@ -149,12 +162,8 @@ impl ArenaConfig {
             // A camera on a tripod, seen as a 10–16 cm column 1.8–2.6 m tall.
             let tripod_at = |rng: &mut ChaCha8Rng, centre: [f64; 2]| {
                 let side = rng.random_range(0.05..0.08);
-                Block {
-                    centre,
-                    half: [side, side],
-                    yaw: rng.random_range(0.0..PI),
-                    height: rng.random_range(1.8..2.6),
-                }
+                let yaw = rng.random_range(0.0..PI);
+                Block::new(centre, [side, side], yaw, rng.random_range(1.8..2.6))
             };
             blocks.extend(place(&mut rng, &tripod_at));
         }
@@ -242,7 +251,7 @@ mod tests {
     }
 
     #[test]
-    fn an_empty_range_or_a_room_larger_than_the_floor_is_refused() {
+    fn an_inverted_range_or_a_room_larger_than_the_floor_is_refused() {
         let mut dem = flat_floor();
         let big = ArenaConfig {
             length: [30.0, 31.0],
