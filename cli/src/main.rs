@@ -220,19 +220,27 @@ fn real_terrain(path: &std::path::Path, mpp: f64, vscale: f64) -> Result<Terrain
     Terrain::new(vec![Surface::new(dem)]).ok_or_else(|| "empty terrain".to_string())
 }
 
-fn simulate(args: SimulateArgs) -> Result<(), String> {
-    let scenario: Scenario = args.scenario.into();
-    let projection = args.projection.apply(dataset::default_projection(scenario));
-    projection
-        .validate()
-        .map_err(|e| format!("projection: {e}"))?;
-    if args.arena && (args.dem.is_some() || scenario != Scenario::DroneMockup) {
+/// `--arena` applies to the drone-mockup scenario's generated mock-up only: asked for with
+/// `--dem` or for lunar-descent alone it is refused rather than silently ignored. With no
+/// scenario (a dataset of both) it applies to the drone sequences.
+fn check_arena(arena: bool, scenario: Option<Scenario>, dem: bool) -> Result<(), String> {
+    if arena && (dem || scenario == Some(Scenario::LunarDescent)) {
         return Err(
             "--arena puts the drone-mockup scenario's generated mock-up in a room; it does not \
              apply to --dem or to lunar-descent"
                 .into(),
         );
     }
+    Ok(())
+}
+
+fn simulate(args: SimulateArgs) -> Result<(), String> {
+    let scenario: Scenario = args.scenario.into();
+    let projection = args.projection.apply(dataset::default_projection(scenario));
+    projection
+        .validate()
+        .map_err(|e| format!("projection: {e}"))?;
+    check_arena(args.arena, Some(scenario), args.dem.is_some())?;
     let terrain = match &args.dem {
         Some(path) => real_terrain(path, args.dem_mpp, args.dem_vscale)?,
         None => {
@@ -280,6 +288,7 @@ fn make_dataset(args: DatasetArgs) -> Result<(), String> {
             .build_global()
             .map_err(|e| e.to_string())?;
     }
+    check_arena(args.arena, args.scenario.map(Scenario::from), false)?;
     let cfg = DatasetConfig {
         trajectories: args.trajectories,
         per_terrain: args.per_terrain,
@@ -341,7 +350,7 @@ fn main() -> ExitCode {
 
 #[cfg(test)]
 mod tests {
-    use super::parse_centre;
+    use super::{check_arena, parse_centre, Scenario};
 
     #[test]
     fn a_centre_is_three_comma_separated_numbers() {
@@ -350,6 +359,19 @@ mod tests {
         for bad in ["1,2", "1,2,3,4", "1,x,3", "", "1,NaN,3", "inf,0,0"] {
             let err = parse_centre(bad).expect_err(bad);
             assert!(err.contains(bad), "{bad}: {err}");
+        }
+    }
+
+    #[test]
+    fn the_arena_is_refused_where_it_would_be_ignored() {
+        let drone = Some(Scenario::DroneMockup);
+        let lunar = Some(Scenario::LunarDescent);
+        assert_eq!(check_arena(true, drone, false), Ok(()));
+        assert_eq!(check_arena(true, None, false), Ok(()));
+        assert_eq!(check_arena(false, lunar, true), Ok(()));
+        for (scenario, dem) in [(lunar, false), (drone, true), (None, true)] {
+            let err = check_arena(true, scenario, dem).expect_err("refused");
+            assert!(err.contains("--arena"), "{err}");
         }
     }
 }
