@@ -19,6 +19,13 @@ open floor against the arena): T_error, T_error with the true rotations, and the
 each translation axis with the truth.
 
     .venv/bin/python diagnose.py --data ../../out/dsarena240 --readout 2
+
+With `--stride N` beside `--readout`, the pairs are N sweeps apart instead of consecutive
+(sweeps k and k + N, their relative pose the product of the N between): whether a longer
+baseline, more motion per pair, lets the alignment resolve what one sweep does not. The pairs
+are built from the dataset's own planes, which `strided` checks are per sweep.
+
+    .venv/bin/python diagnose.py --data ../../out/dsdrone240 --readout 2 --stride 5
 """
 import argparse
 from pathlib import Path
@@ -62,8 +69,26 @@ def decomposition(checkpoint, root, split):
     print(f"  per-frame translation error std (m) {e.std(axis=0).round(5)} against the motion's {g.std(axis=0).round(5)}")
 
 
-def readout(root, split, planes):
-    """T_error of the alignment features' least-squares readout (drone, fitted on train)."""
+def strided(seqs, n):
+    """The sequences' pairs taken n sweeps apart: sweep a's planes (the older half of pair a)
+    beside sweep a + n's (the newer half of pair a + n - 1), their relative pose
+    rel(a + n - 1) ... rel(a) (eq. 1). Refuses a dataset whose pair k's newer half is not
+    pair k + 1's older half (a projection that is not per sweep)."""
+    out = []
+    for s in seqs:
+        half = s.images.shape[2] // 2
+        if n > 1 and not np.array_equal(s.images[:-1, :, half:], s.images[1:, :, :half]):
+            raise ValueError(f"{s.name}: the pair's planes are not per sweep; --stride needs them")
+        ims = [np.concatenate([s.images[a, :, :half], s.images[a + n - 1, :, half:]], axis=1)
+               for a in range(0, len(s.images) - n + 1, n)]
+        rel = metrics.strided(s.targets_m, n)
+        out.append(data.Sequence(s.name, np.stack(ims), rel, np.ones(len(rel), np.float32), rel))
+    return out
+
+
+def readout(root, split, planes, stride=1):
+    """T_error of the alignment features' least-squares readout (drone, fitted on train), on
+    pairs `stride` sweeps apart."""
     import torch
 
     from align import DirectAlignment
@@ -72,6 +97,7 @@ def readout(root, split, planes):
     torch.set_num_threads(2)
     train, projection = data.load(root, "train", "drone-mockup")
     scored, _ = data.load(root, split, "drone-mockup")
+    train, scored = strided(train, stride), strided(scored, stride)
     h, w = projection["plane_h"], projection["plane_w"]
     layers = [DirectAlignment(h, w, SPARSE_LEVELS, p) for p in planes]
 
@@ -96,7 +122,7 @@ def readout(root, split, planes):
                      metrics.trajectory_errors(true_rot, truth)["t_error_pct"]]
                     + [np.corrcoef(pred[:, 9 + i], truth[:, 9 + i])[0, 1] for i in range(3)])
     m = np.mean(rows, axis=0)
-    print(f"alignment readout of planes {planes} on {root} ({split}, {len(scored)} sequences): T_error mean "
+    print(f"alignment readout of planes {planes}, stride {stride}, on {root} ({split}, {len(scored)} sequences): T_error mean "
           f"{m[0]:.2f} %, with the true rotations {m[1]:.2f} %; translation correlation x / y / z "
           f"{m[2]:.2f} / {m[3]:.2f} / {m[4]:.2f}")
 
@@ -107,9 +133,12 @@ def main():
     ap.add_argument("--split", default="val")
     ap.add_argument("--checkpoint", type=Path, default=None, help="also decompose this model's drift")
     ap.add_argument("--readout", default=None, help="planes to align, e.g. 2 or 0,1,2 (drone datasets)")
+    ap.add_argument("--stride", type=int, default=1, help="with --readout: pairs this many sweeps apart")
     a = ap.parse_args()
+    if a.stride < 1:
+        ap.error("--stride must be at least 1")
     if a.readout:
-        readout(a.data, a.split, [int(p) for p in a.readout.split(",")])
+        readout(a.data, a.split, [int(p) for p in a.readout.split(",")], a.stride)
         return
     if a.checkpoint:
         decomposition(a.checkpoint, a.data, a.split)

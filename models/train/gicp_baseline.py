@@ -6,6 +6,10 @@ short" quotes: no training, every sequence of the dataset.
     lidarpose dataset --out ../../out/dsdrone_kitti --trajectories 60 --scenario drone-mockup --kitti
     .venv/bin/python gicp_baseline.py --data ../../out/dsdrone_kitti
 
+`--stride N` registers the scans N sweeps apart (0 with N, N with 2N, ...) instead of
+consecutive ones, against the product of the N relative poses between them: whether a longer
+baseline lets GICP resolve what one sweep does not.
+
 `--init truth` starts every registration at the true relative pose instead of the previous
 estimate: if GICP then still drifts, the bias is in its cost's minimum, not in its
 convergence.
@@ -33,15 +37,19 @@ def main():
     # first runs here ended every registration at iteration 1.
     ap.add_argument("--max-iterations", type=int, default=100)
     ap.add_argument("--epsilon", type=float, default=1e-7, help="convergence: update below this (rad and m)")
+    ap.add_argument("--stride", type=int, default=1, help="register scans this many sweeps apart")
     a = ap.parse_args()
+    if a.stride < 1:
+        ap.error("--stride must be at least 1")
     t0 = time.time()
     rows = []
     for e in json.loads((a.data / "index.json").read_text()):
         d = a.data / e["path"]
         # eq. 1's (R, T) from the older scan's frame into the newer's, one row per pair.
-        targets = np.load(d / "tensors" / "targets.npy")
+        consecutive = np.load(d / "tensors" / "targets.npy")
+        targets = metrics.strided(consecutive, a.stride)
         scans = [np.fromfile(d / "velodyne" / f"{k:06d}.bin", dtype=np.float32).reshape(-1, 4)[:, :3].astype(np.float64)
-                 for k in range(len(targets) + 1)]
+                 for k in range(0, a.stride * len(targets) + 1, a.stride)]
         guess, pred = np.eye(4), []
         for k in range(1, len(scans)):
             # GICP's T_target_source with the older scan as the target is the inverse.
@@ -66,6 +74,7 @@ def main():
         "downsampling_m": a.downsampling,
         "max_correspondence_m": a.max_correspondence,
         "init": a.init,
+        "stride": a.stride,
         "max_iterations": a.max_iterations,
         "epsilon": a.epsilon,
         "t_error_pct_mean": float(np.mean([r[0] for r in rows])),

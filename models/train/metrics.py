@@ -23,6 +23,18 @@ def eq3(m):
     return np.r_[m[:3, :3].T.reshape(-1), m[:3, 3]]
 
 
+def strided(rel, n):
+    """The relative poses of the pairs (a, a + n), a = 0, n, 2n, ..., from those of
+    consecutive pairs: rel(a + n - 1) ... rel(a) (eq. 1)."""
+    out = []
+    for a in range(0, len(rel) - n + 1, n):
+        m = np.eye(4)
+        for v in rel[a:a + n]:
+            m = relative(v) @ m
+        out.append(eq3(m))
+    return np.asarray(out, dtype=np.float32).reshape(-1, 12)
+
+
 def accumulate(rel):
     """W_T_L(k+1) = W_T_L(k) · inverse([R|t]) (eq. 1, W = L(0))."""
     poses = [np.eye(4)]
