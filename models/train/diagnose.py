@@ -1,4 +1,4 @@
-"""The measurements behind MODEL_CARD.md's "Why the network alone falls short", on a split
+"""The measurements behind MODEL_CARD.md's "Why the earlier design fell short", on a split
 (validation by default): the T_error of ground truth with its rotations removed, the spread of
 the per-frame translation against that of the rotation, and how well one image statistic (the
 masked mean depth change of the XY plane) predicts the boresight translation.
@@ -79,6 +79,8 @@ def strided(seqs, n):
         half = s.images.shape[2] // 2
         if n > 1 and not np.array_equal(s.images[:-1, :, half:], s.images[1:, :, :half]):
             raise ValueError(f"{s.name}: the pair's planes are not per sweep; --stride needs them")
+        if len(s.images) < n:
+            raise ValueError(f"{s.name}: {len(s.images)} pairs, fewer than the stride {n}")
         ims = [np.concatenate([s.images[a, :, :half], s.images[a + n - 1, :, half:]], axis=1)
                for a in range(0, len(s.images) - n + 1, n)]
         rel = metrics.strided(s.targets_m, n)
@@ -137,6 +139,8 @@ def main():
     a = ap.parse_args()
     if a.stride < 1:
         ap.error("--stride must be at least 1")
+    if a.stride != 1 and not a.readout:
+        ap.error("--stride applies to --readout only")
     if a.readout:
         readout(a.data, a.split, [int(p) for p in a.readout.split(",")], a.stride)
         return
