@@ -127,7 +127,7 @@ impl ArenaConfig {
         if !fits {
             return None;
         }
-        let keep_out = |b: &Block| {
+        let allowed = |b: &Block| {
             // The block's circle stays clear of the mock-up's margin and inside the room.
             let clear = self.clearance + b.radius();
             let outside_slab =
@@ -145,26 +145,26 @@ impl ArenaConfig {
                     rng.random_range(-room.half[1]..room.half[1]),
                 );
                 let b = make(rng, room.world(u, v));
-                keep_out(&b).then_some(b)
+                allowed(&b).then_some(b)
             })
+        };
+        let crate_at = |rng: &mut ChaCha8Rng, centre: [f64; 2]| {
+            let half = [rng.random_range(0.15..0.6), rng.random_range(0.15..0.45)];
+            let yaw = rng.random_range(0.0..PI);
+            Block::new(centre, half, yaw, rng.random_range(0.3..1.2))
+        };
+        // A camera on a tripod, seen as a 10–16 cm column 1.8–2.6 m tall.
+        let tripod_at = |rng: &mut ChaCha8Rng, centre: [f64; 2]| {
+            let side = rng.random_range(0.05..0.08);
+            let yaw = rng.random_range(0.0..PI);
+            Block::new(centre, [side, side], yaw, rng.random_range(1.8..2.6))
         };
         let crates = rng.random_range(self.crates[0]..=self.crates[1].max(self.crates[0]));
         for _ in 0..crates {
-            let crate_at = |rng: &mut ChaCha8Rng, centre: [f64; 2]| {
-                let half = [rng.random_range(0.15..0.6), rng.random_range(0.15..0.45)];
-                let yaw = rng.random_range(0.0..PI);
-                Block::new(centre, half, yaw, rng.random_range(0.3..1.2))
-            };
             blocks.extend(place(&mut rng, &crate_at));
         }
         let tripods = rng.random_range(self.tripods[0]..=self.tripods[1].max(self.tripods[0]));
         for _ in 0..tripods {
-            // A camera on a tripod, seen as a 10–16 cm column 1.8–2.6 m tall.
-            let tripod_at = |rng: &mut ChaCha8Rng, centre: [f64; 2]| {
-                let side = rng.random_range(0.05..0.08);
-                let yaw = rng.random_range(0.0..PI);
-                Block::new(centre, [side, side], yaw, rng.random_range(1.8..2.6))
-            };
             blocks.extend(place(&mut rng, &tripod_at));
         }
         let (h, [ox, oy], nx) = (floor.spacing(), floor.origin(), floor.nx());
