@@ -127,6 +127,8 @@ def readout(root, split, planes, stride=1):
     print(f"alignment readout of planes {planes}, stride {stride}, on {root} ({split}, {len(scored)} sequences): T_error mean "
           f"{m[0]:.2f} %, with the true rotations {m[1]:.2f} %; translation correlation x / y / z "
           f"{m[2]:.2f} / {m[3]:.2f} / {m[4]:.2f}")
+    spread = 1000 * np.concatenate([s.targets_m[:, 9:] for s in scored]).std(axis=0)
+    print(f"  the motion's spread per pair x / y / z (mm): {' / '.join(f'{v:.1f}' for v in spread)}")
 
 
 def main():
