@@ -12,8 +12,9 @@
 
 use lidarpose::system_allocator_calls;
 use lidarpose_core::engine::arena;
-use lidarpose_core::{Engine, EngineConfig, ProjectionConfig, Projector};
+use lidarpose_core::{Engine, ProjectionConfig, Projector};
 use lidarpose_std::sim::{Descent, Scenario};
+use lidarpose_std::stats::percentile;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -26,11 +27,6 @@ fn ping_pong(k: usize, n: usize) -> usize {
     } else {
         period - i
     }
-}
-
-fn percentile(sorted: &[f64], p: f64) -> f64 {
-    let ix = ((sorted.len() - 1) as f64 * p).round() as usize;
-    sorted[ix.min(sorted.len() - 1)]
 }
 
 fn summary(name: &str, mut v: Vec<f64>) -> (f64, f64) {
@@ -51,24 +47,21 @@ fn main() {
         return; // `cargo bench --no-run` style probes
     }
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
-    let model = std::env::var("LIDARPOSE_MODEL")
-        .map(PathBuf::from)
-        .unwrap_or_else(|_| root.join("models/flight.onnx"));
     let vlp16 = std::env::var("LIDARPOSE_SENSOR").is_ok_and(|s| s == "vlp16");
     let frames: usize = std::env::var("LIDARPOSE_FRAMES")
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(1000);
-    let (scenario, terrain, trajectory, cfg) = if vlp16 {
-        (
-            Scenario::DroneMockup,
-            1005,
-            100_500,
-            EngineConfig::vlp16_drone(),
-        )
+    let (scenario, terrain, trajectory) = if vlp16 {
+        (Scenario::DroneMockup, 1005, 100_500)
     } else {
-        (Scenario::LunarDescent, 2, 200, EngineConfig::flash_lunar())
+        (Scenario::LunarDescent, 2, 200)
     };
+    let profile = scenario.profile();
+    let cfg = profile.engine_config();
+    let model = std::env::var("LIDARPOSE_MODEL")
+        .map(PathBuf::from)
+        .unwrap_or_else(|_| root.join("models").join(profile.model_file()));
     // Distinct scans of a test-split descent, cycled: different inputs of the same kind.
     let descent = Descent::new(scenario, terrain, trajectory).expect("terrain");
     let scans: Vec<Vec<[f32; 3]>> = descent.iter().skip(20).take(50).map(|f| f.xyz()).collect();

@@ -6,7 +6,8 @@
 
 extern crate lidarpose; // the frame arena, as in the C library
 
-use lidarpose_core::{Engine, EngineConfig, Estimate};
+use lidarpose_core::profile::Sensor;
+use lidarpose_core::{Engine, Estimate};
 use lidarpose_std::sim::{Descent, Scenario};
 use std::path::PathBuf;
 
@@ -38,8 +39,10 @@ fn main() {
     for s in &mut scans {
         s.truncate(n);
     }
-    let cfg = EngineConfig::flash_lunar();
-    let mut engine = Engine::from_path(root.join("models/flight.onnx"), cfg).expect("model");
+    let profile = Sensor::FlashLunar;
+    let cfg = profile.engine_config();
+    let model = root.join("models").join(profile.model_file());
+    let mut engine = Engine::from_path(model, cfg).expect("model");
     let mut t = 0;
     for s in &scans {
         t += cfg.frame_period_ns;

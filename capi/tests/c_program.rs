@@ -12,6 +12,7 @@
 // library does, so both report the same health flags.
 extern crate lidarpose;
 
+use lidarpose_core::profile::Sensor;
 use lidarpose_core::{Engine, EngineConfig};
 use lidarpose_std::io::kitti::write_velodyne_bin;
 use lidarpose_std::sim::{Descent, Scenario};
@@ -48,9 +49,9 @@ fn write_fixture(dir: &Path) {
     let cfg = EngineConfig {
         projection: lidarpose_core::ProjectionConfig {
             max_points: 20_000,
-            ..lidarpose_core::ProjectionConfig::flash_lunar()
+            ..Sensor::FlashLunar.projection()
         },
-        ..EngineConfig::flash_lunar()
+        ..Sensor::FlashLunar.engine_config()
     };
     let mut engine =
         Engine::from_path(root().join("models/flight.onnx"), cfg).expect("the flight model loads");

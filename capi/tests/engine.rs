@@ -5,7 +5,8 @@
 extern crate lidarpose;
 
 use lidarpose_core::health::{HEALTH_ARENA_OFF, HEALTH_FRAME_GAP, HEALTH_RESET};
-use lidarpose_core::refine::{grid::SensorGrid, RefineConfig};
+use lidarpose_core::profile::Sensor;
+use lidarpose_core::refine::RefineConfig;
 use lidarpose_core::{Engine, EngineConfig, Error, Normalization, ProjectionConfig};
 use lidarpose_std::sim::{Descent, Scenario};
 use nalgebra::{Rotation3, Vector3};
@@ -46,7 +47,7 @@ fn init_error(bytes: &[u8], cfg: EngineConfig) -> (Error, String) {
 #[test]
 fn init_refuses_a_projection_that_differs_from_the_models_metadata() {
     let bytes = model_bytes("flight.onnx");
-    let base = EngineConfig::flash_lunar();
+    let base = Sensor::FlashLunar.engine_config();
     let with = |f: &dyn Fn(&mut ProjectionConfig)| {
         let mut cfg = base;
         f(&mut cfg.projection);
@@ -75,14 +76,14 @@ fn init_refuses_a_projection_that_differs_from_the_models_metadata() {
     // The drone model is refused for the flash projection, the lunar one for the VLP-16's.
     let (code, _) = init_error(&model_bytes("flight_drone.onnx"), base);
     assert_eq!(code, Error::ModelMismatch);
-    let (code, _) = init_error(&bytes, EngineConfig::vlp16_drone());
+    let (code, _) = init_error(&bytes, Sensor::Vlp16Drone.engine_config());
     assert_eq!(code, Error::ModelMismatch);
 }
 
 #[test]
 fn init_refuses_corrupt_bytes_and_a_wrong_contract_version() {
     let bytes = model_bytes("flight.onnx");
-    let cfg = EngineConfig::flash_lunar();
+    let cfg = Sensor::FlashLunar.engine_config();
     assert_eq!(
         init_error(&bytes[..bytes.len() / 2], cfg).0,
         Error::ModelUnreadable
@@ -122,9 +123,9 @@ fn bad_frames_get_their_status_and_change_nothing() {
     let cfg = EngineConfig {
         projection: ProjectionConfig {
             max_points: 20_000,
-            ..ProjectionConfig::flash_lunar()
+            ..Sensor::FlashLunar.projection()
         },
-        ..EngineConfig::flash_lunar()
+        ..Sensor::FlashLunar.engine_config()
     };
     let bytes = model_bytes("flight.onnx");
     let mut clean = Engine::new(&bytes, cfg).expect("loads");
@@ -158,7 +159,8 @@ fn bad_frames_get_their_status_and_change_nothing() {
 
 #[test]
 fn reset_starts_a_new_sequence_and_a_gap_is_flagged() {
-    let mut engine = Engine::from_path(model("flight.onnx"), EngineConfig::flash_lunar()).unwrap();
+    let mut engine =
+        Engine::from_path(model("flight.onnx"), Sensor::FlashLunar.engine_config()).unwrap();
     let s = scans();
     let first: Vec<_> = s[..4]
         .iter()
@@ -189,8 +191,8 @@ fn the_extrinsic_is_applied_to_the_points_and_undone_on_the_output() {
     // The network's side of the extrinsic; the refinement is off, since its sensor grid
     // describes the input's native frame and these inputs are rotated out of it.
     let plain_cfg = EngineConfig {
-        refine: RefineConfig::off(SensorGrid::flash_128()),
-        ..EngineConfig::flash_lunar()
+        refine: RefineConfig::off(Sensor::FlashLunar.grid()),
+        ..Sensor::FlashLunar.engine_config()
     };
     // E maps the input frame onto the model's; feed E⁻¹ p so the model sees p again.
     let e = Rotation3::from_axis_angle(&Vector3::x_axis(), std::f32::consts::FRAC_PI_2);
@@ -227,9 +229,10 @@ fn the_extrinsic_is_applied_to_the_points_and_undone_on_the_output() {
 #[test]
 fn the_cnn_only_model_runs_without_state() {
     let mut engine =
-        Engine::from_path(model("cnn_only.onnx"), EngineConfig::flash_lunar()).unwrap();
+        Engine::from_path(model("cnn_only.onnx"), Sensor::FlashLunar.engine_config()).unwrap();
     assert_eq!(engine.model_info().recurrent, None);
-    let mut flight = Engine::from_path(model("flight.onnx"), EngineConfig::flash_lunar()).unwrap();
+    let mut flight =
+        Engine::from_path(model("flight.onnx"), Sensor::FlashLunar.engine_config()).unwrap();
     assert_eq!(flight.model_info().recurrent, Some((2, 192)));
     let s = scans();
     for (t, p) in &s[..5] {

@@ -5,7 +5,8 @@
 
 use lidarpose::system_allocator_calls;
 use lidarpose_core::engine::arena;
-use lidarpose_core::{Engine, EngineConfig};
+use lidarpose_core::profile::Sensor;
+use lidarpose_core::Engine;
 use lidarpose_std::sim::{Descent, Scenario};
 use std::path::PathBuf;
 
@@ -26,7 +27,7 @@ fn thousand_frames_after_warm_up_make_no_system_allocation() {
         .map(|f| (f.t_ns, f.xyz()))
         .collect();
     let period = scans[1].0 - scans[0].0;
-    let mut engine = Engine::from_path(model("flight.onnx"), EngineConfig::flash_lunar())
+    let mut engine = Engine::from_path(model("flight.onnx"), Sensor::FlashLunar.engine_config())
         .expect("the shipped flight model loads");
     let mut poses = Vec::with_capacity(1_100);
     let mut t = scans[0].0;

@@ -16,6 +16,8 @@ fn generate() -> String {
         .with_config(config)
         .with_src(root.join("core/src/capi.rs"))
         .with_src(root.join("core/src/health.rs"))
+        .with_src(root.join("core/src/capi/status.rs"))
+        .with_src(root.join("core/src/profile.rs"))
         .generate()
         .expect("cbindgen generates the header");
     let mut out = Vec::new();

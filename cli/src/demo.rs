@@ -1,19 +1,27 @@
 //! `lidarpose demo`: the README's main job. A simulated lunar descent over a terrain of the
 //! test split (never seen in training) runs through the shipped flight model and the
-//! geometric refinement (the engine's default configuration); the demo prints
-//! the paper's metrics and the latency, and writes the estimate as TUM and MCAP (Foxglove
-//! schemas, with the scans and the ground truth) and a PNG plot against ground truth.
+//! geometric refinement (the flash lunar profile as shipped); the demo prints the paper's
+//! metrics, the latency and the health counts, and writes the estimate as TUM and MCAP
+//! (Foxglove schemas, with the scans and the ground truth) and a PNG plot against ground
+//! truth (plan view and altitude above the landing site).
 
-use crate::bar;
+use crate::common::{bar, shipped_model};
 use clap::Args;
-use lidarpose_core::health::HEALTH_REFINED;
-use lidarpose_core::{Engine, EngineConfig};
+use lidarpose_core::profile::Sensor;
+use lidarpose_core::Engine;
+use lidarpose_std::io::TumWriter;
 use lidarpose_std::replay::Recorder;
 use lidarpose_std::sim::{Descent, Scenario};
-use lidarpose_verify::accuracy::{accuracy, Trajectory};
+use lidarpose_std::stats::percentile;
+use lidarpose_verify::accuracy::{accuracy, Accuracy, PoseTrack};
+use lidarpose_verify::health::HealthCounts;
 use lidarpose_verify::plot::trajectory_png;
-use std::path::PathBuf;
+use lidarpose_verify::run::site_frame;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
+
+/// The demo's sensor profile.
+const PROFILE: Sensor = Sensor::FlashLunar;
 
 /// Options of `lidarpose demo`.
 #[derive(Args)]
@@ -35,58 +43,32 @@ pub struct DemoArgs {
     no_clouds: bool,
 }
 
-/// The shipped models folder, from the build's source tree, or `models/` under the
-/// working directory.
-pub fn shipped_model(name: &str) -> PathBuf {
-    let built = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../models")
-        .join(name);
-    if built.exists() {
-        built
-    } else {
-        PathBuf::from("models").join(name)
-    }
+/// What the flight through the descent gave.
+struct Flight {
+    /// The estimate, one pose per accepted scan.
+    est: PoseTrack,
+    /// Ground truth at the same scans.
+    gt: PoseTrack,
+    /// Wall time of each step but the reset frame's, ms.
+    latency_ms: Vec<f64>,
+    /// The health words added up.
+    health: HealthCounts,
+    /// Messages in demo.mcap.
+    messages: u64,
 }
 
-fn percentile(sorted: &[f64], p: f64) -> f64 {
-    if sorted.is_empty() {
-        return f64::NAN;
-    }
-    let ix = ((sorted.len() - 1) as f64 * p).round() as usize;
-    sorted[ix.min(sorted.len() - 1)]
-}
-
-/// Runs the demo.
-pub fn demo(args: DemoArgs) -> Result<(), String> {
-    let model = args.model.unwrap_or_else(|| shipped_model("flight.onnx"));
-    let descent = Descent::new(
-        Scenario::LunarDescent,
-        args.terrain_seed,
-        args.trajectory_seed,
-    )
-    .ok_or("terrain generation failed")?;
-    let mut engine = Engine::from_path(&model, EngineConfig::flash_lunar())
-        .map_err(|e| format!("{}: {e}", model.display()))?;
-    std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
-    let mcap = args.out.join("demo.mcap");
-    let tum = args.out.join("demo_tum.txt");
-    let mut recorder = Recorder::create(&tum, &mcap, !args.no_clouds).map_err(|e| e.to_string())?;
-    let mut gt_tum = lidarpose_std::io::TumWriter::create(&args.out.join("demo_gt_tum.txt"))
-        .map_err(|e| e.to_string())?;
-
+/// Steps `engine` through every scan of `descent`, recording the estimate (TUM, MCAP) and the
+/// ground truth (TUM) into `out`.
+fn fly(descent: &Descent, engine: &mut Engine, out: &Path, clouds: bool) -> Result<Flight, String> {
+    let mcap = out.join("demo.mcap");
+    let mut recorder =
+        Recorder::create(&out.join("demo_tum.txt"), &mcap, clouds).map_err(|e| e.to_string())?;
+    let mut gt_tum = TumWriter::create(&out.join("demo_gt_tum.txt")).map_err(|e| e.to_string())?;
     let frames = descent.frames();
-    println!(
-        "lunar descent: terrain {} (test split, never seen in training), trajectory {}, {} scans at 2 Hz; model {}",
-        args.terrain_seed,
-        args.trajectory_seed,
-        frames,
-        model.display()
-    );
     let progress = bar(frames as u64, "simulating and estimating");
-    let (mut est, mut gt) = (Trajectory::default(), Trajectory::default());
+    let (mut est, mut gt) = (PoseTrack::default(), PoseTrack::default());
     let mut latency_ms = Vec::with_capacity(frames);
-    let mut refused = 0;
-    let (mut refined, mut untrusted) = (0usize, 0usize);
+    let mut health = HealthCounts::default();
     for frame in descent.iter() {
         progress.inc(1);
         let points = frame.xyz();
@@ -98,23 +80,17 @@ pub fn demo(args: DemoArgs) -> Result<(), String> {
             Err(e) => {
                 // A refused scan changes no state; the next good one pairs with the last.
                 progress.println(format!("scan {}: {e}", frame.index));
-                refused += 1;
+                health.refuse();
                 continue;
             }
         };
         if frame.index > 0 {
             latency_ms.push(ms);
         }
-        refined += usize::from(estimate.health.has(HEALTH_REFINED));
-        untrusted += usize::from(!estimate.health.trusted());
+        health.count(&estimate.health);
+        let truth = Some(&frame.w_t_l);
         recorder
-            .record(
-                frame.t_ns,
-                frame.stamp,
-                &estimate.pose,
-                Some(&frame.w_t_l),
-                &points,
-            )
+            .record(frame.t_ns, frame.stamp, &estimate.pose, truth, &points)
             .map_err(|e| e.to_string())?;
         gt_tum
             .push(frame.stamp, &frame.w_t_l)
@@ -125,36 +101,17 @@ pub fn demo(args: DemoArgs) -> Result<(), String> {
     progress.finish_and_clear();
     let messages = recorder.finish().map_err(|e| e.to_string())?;
     gt_tum.finish().map_err(|e| e.to_string())?;
+    Ok(Flight {
+        est,
+        gt,
+        latency_ms,
+        health,
+        messages,
+    })
+}
 
-    let acc = accuracy(&est, &gt).ok_or("fewer than two estimates")?;
-    latency_ms.sort_by(f64::total_cmp);
-    let (p50, p99) = (percentile(&latency_ms, 0.5), percentile(&latency_ms, 0.99));
-    let png = args.out.join("demo.png");
-    let plot = trajectory_png(
-        &png,
-        &format!(
-            "lunar descent, terrain {}: flight model + refinement (red) against ground truth (black); T_error {:.2} %",
-            args.terrain_seed, acc.t_error_pct
-        ),
-        &est,
-        &gt,
-    )
-    .map_err(|e| e.to_string())?;
-    let metrics = serde_json::json!({
-        "model": model.display().to_string(),
-        "terrain_seed": args.terrain_seed,
-        "trajectory_seed": args.trajectory_seed,
-        "scans": frames,
-        "refused": refused,
-        "refined": refined,
-        "untrusted": untrusted,
-        "accuracy": acc,
-        "latency_ms": {"p50": p50, "p99": p99, "frames": latency_ms.len()},
-    });
-    let metrics_path = args.out.join("demo_metrics.json");
-    std::fs::write(&metrics_path, format!("{metrics:#}\n"))
-        .map_err(|e| format!("{}: {e}", metrics_path.display()))?;
-
+/// Prints the demo's table.
+fn print_table(acc: &Accuracy, (p50, p99): (f64, f64), health: &HealthCounts) {
     println!();
     println!("| metric | value |");
     println!("|---|---|");
@@ -174,27 +131,113 @@ pub fn demo(args: DemoArgs) -> Result<(), String> {
     println!(
         "| latency per scan, p50 / p99 (projection + network + so3 + refinement) | {p50:.2} / {p99:.2} ms |"
     );
-    println!("| scans refused | {refused} |");
+    println!("| scans refused | {} |", health.refused);
     println!(
-        "| estimates refined / flagged untrusted | {refined} / {untrusted} of {} |",
-        est.len()
+        "| estimates refined / flagged untrusted | {} / {} of {} |",
+        health.refined, health.untrusted, health.estimates
     );
     println!();
-    println!("wrote {} ({messages} messages)", mcap.display());
+}
+
+/// Writes demo_metrics.json.
+fn write_metrics(
+    path: &Path,
+    model: &Path,
+    args: &DemoArgs,
+    scans: usize,
+    flight: &Flight,
+    acc: &Accuracy,
+    latency: (f64, f64),
+) -> Result<(), String> {
+    let metrics = serde_json::json!({
+        "model": model.display().to_string(),
+        "terrain_seed": args.terrain_seed,
+        "trajectory_seed": args.trajectory_seed,
+        "scans": scans,
+        "refused": flight.health.refused,
+        "refined": flight.health.refined,
+        "untrusted": flight.health.untrusted,
+        "accuracy": acc,
+        "latency_ms": {"p50": latency.0, "p99": latency.1, "frames": flight.latency_ms.len()},
+    });
+    std::fs::write(path, format!("{metrics:#}\n")).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Says what was written into `out`.
+fn print_written(out: &Path, messages: u64, text: bool) {
+    println!(
+        "wrote {} ({messages} messages)",
+        out.join("demo.mcap").display()
+    );
     println!(
         "wrote {} and {}",
-        tum.display(),
-        args.out.join("demo_gt_tum.txt").display()
+        out.join("demo_tum.txt").display(),
+        out.join("demo_gt_tum.txt").display()
     );
     println!(
         "wrote {}{}",
-        png.display(),
-        if plot.text {
+        out.join("demo.png").display(),
+        if text {
             ""
         } else {
             " (no TrueType font found: no labels; install fonts-dejavu-core)"
         }
     );
-    println!("wrote {}", metrics_path.display());
+    println!("wrote {}", out.join("demo_metrics.json").display());
+}
+
+/// Runs the demo.
+pub fn demo(args: DemoArgs) -> Result<(), String> {
+    let model = args
+        .model
+        .clone()
+        .unwrap_or_else(|| shipped_model(PROFILE.model_file()));
+    let descent = Descent::new(
+        Scenario::LunarDescent,
+        args.terrain_seed,
+        args.trajectory_seed,
+    )
+    .ok_or("terrain generation failed")?;
+    let mut engine = Engine::from_path(&model, PROFILE.engine_config())
+        .map_err(|e| format!("{}: {e}", model.display()))?;
+    std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
+    println!(
+        "lunar descent: terrain {} (test split, never seen in training), trajectory {}, {} scans at {} Hz; model {}",
+        args.terrain_seed,
+        args.trajectory_seed,
+        descent.frames(),
+        1e9 / PROFILE.frame_period_ns() as f64,
+        model.display()
+    );
+    let flight = fly(&descent, &mut engine, &args.out, !args.no_clouds)?;
+    let acc = accuracy(&flight.est, &flight.gt).ok_or("fewer than two estimates")?;
+    let latency = (
+        percentile(&flight.latency_ms, 0.5),
+        percentile(&flight.latency_ms, 0.99),
+    );
+    let png = args.out.join("demo.png");
+    let plot = trajectory_png(
+        &png,
+        &format!(
+            "lunar descent, terrain {}: flight model + refinement (red) against ground truth (black); T_error {:.2} %",
+            args.terrain_seed, acc.t_error_pct
+        ),
+        &flight.est,
+        &flight.gt,
+        &site_frame(&descent),
+    )
+    .map_err(|e| e.to_string())?;
+    let metrics_path = args.out.join("demo_metrics.json");
+    write_metrics(
+        &metrics_path,
+        &model,
+        &args,
+        descent.frames(),
+        &flight,
+        &acc,
+        latency,
+    )?;
+    print_table(&acc, latency, &flight.health);
+    print_written(&args.out, flight.messages, plot.text);
     Ok(())
 }

@@ -1,6 +1,7 @@
 //! `lidarpose replay`: recorded scans (MCAP, KITTI folder, folder of cloud files) through the
 //! engine. Writes `DIR/poses_tum.txt`, `DIR/estimates.mcap` and, with ground truth,
-//! `DIR/metrics.json` (the verification crate's metrics).
+//! `DIR/metrics.json` (the verification crate's metrics), and prints the health counts
+//! (estimates refined, flagged untrusted, degenerate; scans refused) as the demo does.
 //!
 //! `poses_tum.txt` is written frame by frame in W = L(0) (the first scan's sensor frame). When
 //! the input has ground truth, it is re-expressed at the end in the ground truth's frame,
@@ -8,40 +9,56 @@
 //! first estimate (the command says which it wrote). Ctrl-C stops at the
 //! next scan and the outputs are finished as at the end of the input.
 
-use crate::bar;
-use crate::demo::shipped_model;
+use crate::common::{bar, shipped_model};
 use clap::{Args, ValueEnum};
-use lidarpose_core::refine::{grid::SensorGrid, RefineConfig};
+use lidarpose_core::profile::Sensor;
+use lidarpose_core::refine::RefineConfig;
 use lidarpose_core::so3::rotation_from_rpy;
 use lidarpose_core::{Engine, EngineConfig};
 use lidarpose_std::io::{read_tum, TumWriter};
-use lidarpose_std::replay::{run, Estimator, Recorder, Source};
-use lidarpose_verify::accuracy::{accuracy, associate, Trajectory};
+use lidarpose_std::replay::{run, Estimator, Recorder, ReplayStats, Source};
+use lidarpose_verify::accuracy::{accuracy, associate, PoseTrack};
+use lidarpose_verify::health::HealthCounts;
+use nalgebra::Isometry3;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
-/// The sensor profile: projection, frame period and default model.
+/// The sensor profile: projection, refinement, frame period and default model
+/// (`lidarpose_core::profile::Sensor`).
 #[derive(Copy, Clone, ValueEnum)]
 pub enum SensorArg {
-    /// Flash LiDAR of the lunar descent (models/flight.onnx), 2 Hz, optical frame.
+    /// Flash LiDAR of the lunar descent, optical frame (the flash-lunar profile).
     Flash,
-    /// Velodyne VLP-16 of the drone (models/flight_drone.onnx), 10 Hz, Velodyne frame.
+    /// Velodyne VLP-16 of the drone, Velodyne frame (the vlp16-drone profile).
     Vlp16,
+    /// Velodyne HDL-32E (for example KITTI), Velodyne frame: the drone's models and
+    /// projection with the refinement on the HDL-32E's grid (the hdl32e profile).
+    Hdl32e,
+}
+
+impl From<SensorArg> for Sensor {
+    fn from(s: SensorArg) -> Self {
+        match s {
+            SensorArg::Flash => Sensor::FlashLunar,
+            SensorArg::Vlp16 => Sensor::Vlp16Drone,
+            SensorArg::Hdl32e => Sensor::Hdl32e,
+        }
+    }
 }
 
 /// The refinement of a replay.
 #[derive(Copy, Clone, ValueEnum)]
 pub enum RefineArg {
-    /// The sensor profile's (its own grid, 6 iterations, stride 6).
+    /// The sensor profile's, as shipped.
     Default,
     /// Off: the network's pose.
     Off,
-    /// On the Velodyne HDL-32E's grid (32 rings, −30.67° to +10.67°), for data from that
-    /// sensor through the VLP-16 profile, with 16 iterations at stride 2 (the settings
-    /// measured on the real HDL-32E pair in verification/tests/real_refinement.rs): the
-    /// drone network was never trained on that sensor, so its seed is far off, and a replay
-    /// is not held to the flight budget.
+    /// The hdl32e profile's: on the Velodyne HDL-32E's grid (32 rings, −30.67° to
+    /// +10.67°), with more iterations over more cells (the settings measured on the real
+    /// HDL-32E pair in verification/tests/real_refinement.rs), for data from that sensor
+    /// through another profile: the drone network was never trained on that sensor, so its
+    /// seed is far off, and a replay is not held to the flight budget.
     Hdl32e,
 }
 
@@ -79,27 +96,29 @@ pub struct ReplayArgs {
     out: PathBuf,
 }
 
-struct EngineEstimator(Engine);
-
-impl Estimator for EngineEstimator {
-    fn step(&mut self, points: &[[f32; 3]], t_ns: u64) -> Result<nalgebra::Isometry3<f64>, String> {
-        self.0
-            .step(points, t_ns)
-            .map(|e| e.pose)
-            .map_err(|e| e.to_string())
-    }
+/// The engine, with its health words added up as it goes.
+struct EngineEstimator {
+    engine: Engine,
+    health: HealthCounts,
 }
 
-fn trajectory(poses: Vec<(f64, nalgebra::Isometry3<f64>)>) -> Trajectory {
-    let mut t = Trajectory::default();
-    for (s, p) in poses {
-        t.push(s, p);
+impl Estimator for EngineEstimator {
+    fn step(&mut self, points: &[[f32; 3]], t_ns: u64) -> Result<Isometry3<f64>, String> {
+        match self.engine.step(points, t_ns) {
+            Ok(e) => {
+                self.health.count(&e.health);
+                Ok(e.pose)
+            }
+            Err(e) => {
+                self.health.refuse();
+                Err(e.to_string())
+            }
+        }
     }
-    t
 }
 
 /// Rewrites `path` (TUM, W = L(0)) in the ground truth's frame.
-fn reexpress(path: &Path, g_t_l0: &nalgebra::Isometry3<f64>) -> Result<(), String> {
+fn reexpress(path: &Path, g_t_l0: &Isometry3<f64>) -> Result<(), String> {
     let poses = read_tum(path).map_err(|e| e.to_string())?;
     let tmp = path.with_extension("txt.partial");
     let mut w = TumWriter::create(&tmp).map_err(|e| e.to_string())?;
@@ -110,41 +129,37 @@ fn reexpress(path: &Path, g_t_l0: &nalgebra::Isometry3<f64>) -> Result<(), Strin
     std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))
 }
 
-/// Runs the replay.
-pub fn replay(args: ReplayArgs) -> Result<(), String> {
-    let (mut cfg, default_model) = match args.sensor {
-        SensorArg::Flash => (EngineConfig::flash_lunar(), "flight.onnx"),
-        SensorArg::Vlp16 => (EngineConfig::vlp16_drone(), "flight_drone.onnx"),
-    };
+/// The engine configuration of the options: the profile's, with the refinement and
+/// extrinsic asked for.
+fn engine_config(args: &ReplayArgs) -> EngineConfig {
+    let mut cfg = Sensor::from(args.sensor).engine_config();
     match args.refine {
         RefineArg::Default => {}
         RefineArg::Off => cfg.refine = RefineConfig::off(cfg.refine.sensor),
-        RefineArg::Hdl32e => cfg.refine = RefineConfig::projective(SensorGrid::hdl32e(), 16, 2),
+        RefineArg::Hdl32e => cfg.refine = Sensor::Hdl32e.refine(),
     }
     if let Some(rpy) = &args.extrinsic {
         let r = |i: usize| rpy.get(i).copied().unwrap_or(0.0).to_radians();
         cfg.extrinsic = Some(rotation_from_rpy(r(0), r(1), r(2)));
     }
-    let model = args.model.unwrap_or_else(|| shipped_model(default_model));
-    let engine = Engine::from_path(&model, cfg).map_err(|e| format!("{}: {e}", model.display()))?;
-    let mut source = Source::open(&args.input, args.topic.as_deref(), cfg.frame_period_ns)
-        .map_err(|e| e.to_string())?;
-    std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
-    let tum = args.out.join("poses_tum.txt");
-    let mcap = args.out.join("estimates.mcap");
-    let mut recorder = Recorder::create(&tum, &mcap, args.clouds).map_err(|e| e.to_string())?;
+    cfg
+}
 
+/// Steps `estimator` through the scans of `source` into `recorder` until the input ends or
+/// Ctrl-C; returns the driver's counts and the messages written.
+fn step_through(
+    source: &mut Source,
+    estimator: &mut EngineEstimator,
+    mut recorder: Recorder,
+) -> Result<(ReplayStats, u64), String> {
     let stop = Arc::new(AtomicBool::new(false));
     let flag = Arc::clone(&stop);
     // A second handler cannot be installed in one process; a failure only loses Ctrl-C.
     let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
-
-    println!("replaying {} with {}", source.description, model.display());
     let progress = bar(0, "scans");
-    let mut estimator = EngineEstimator(engine);
     let stats = run(
-        &mut source,
-        &mut estimator,
+        source,
+        estimator,
         &mut recorder,
         &stop,
         |n| progress.set_position(n as u64),
@@ -158,6 +173,31 @@ pub fn replay(args: ReplayArgs) -> Result<(), String> {
     if !stats.stopped {
         source.drain_truth();
     }
+    Ok((stats, messages))
+}
+
+/// Runs the replay.
+pub fn replay(args: ReplayArgs) -> Result<(), String> {
+    let cfg = engine_config(&args);
+    let default_model = Sensor::from(args.sensor).model_file();
+    let model = args
+        .model
+        .clone()
+        .unwrap_or_else(|| shipped_model(default_model));
+    let engine = Engine::from_path(&model, cfg).map_err(|e| format!("{}: {e}", model.display()))?;
+    let mut source = Source::open(&args.input, args.topic.as_deref(), cfg.frame_period_ns)
+        .map_err(|e| e.to_string())?;
+    std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
+    let tum = args.out.join("poses_tum.txt");
+    let mcap = args.out.join("estimates.mcap");
+    let recorder = Recorder::create(&tum, &mcap, args.clouds).map_err(|e| e.to_string())?;
+
+    println!("replaying {} with {}", source.description, model.display());
+    let mut estimator = EngineEstimator {
+        engine,
+        health: HealthCounts::default(),
+    };
+    let (stats, messages) = step_through(&mut source, &mut estimator, recorder)?;
     println!(
         "{} scans, {} refused{}{}",
         stats.scans,
@@ -173,34 +213,56 @@ pub fn replay(args: ReplayArgs) -> Result<(), String> {
             .map(|e| format!("; input ended early: {e}"))
             .unwrap_or_default()
     );
+    println!("health: {}", estimator.health);
     println!(
         "wrote {} and {} ({messages} messages)",
         tum.display(),
         mcap.display()
     );
+    score(&args, &model, &source, &stats, &estimator.health)?;
+    input_verdict(&stats)
+}
 
-    let gt = match &args.gt {
-        Some(path) => trajectory(read_tum(path).map_err(|e| e.to_string())?),
-        None => {
-            let mut t = Trajectory::default();
-            for p in source.truth() {
-                t.push(p.t_ns as f64 * 1e-9, p.pose);
-            }
-            t
-        }
-    };
+/// The ground truth: `--gt`, else the input's own (empty when it has none).
+fn ground_truth(args: &ReplayArgs, source: &Source) -> Result<PoseTrack, String> {
+    Ok(match &args.gt {
+        Some(path) => read_tum(path)
+            .map_err(|e| e.to_string())?
+            .into_iter()
+            .collect(),
+        None => source
+            .truth()
+            .iter()
+            .map(|p| (p.t_ns as f64 * 1e-9, p.pose))
+            .collect(),
+    })
+}
+
+/// With ground truth, re-expresses poses_tum.txt in its frame and writes metrics.json.
+fn score(
+    args: &ReplayArgs,
+    model: &Path,
+    source: &Source,
+    stats: &ReplayStats,
+    health: &HealthCounts,
+) -> Result<(), String> {
+    let gt = ground_truth(args, source)?;
     if gt.is_empty() {
         println!("no ground truth: no metrics");
-        return input_verdict(&stats);
+        return Ok(());
     }
-    let est = trajectory(read_tum(&tum).map_err(|e| e.to_string())?);
+    let tum = args.out.join("poses_tum.txt");
+    let est: PoseTrack = read_tum(&tum)
+        .map_err(|e| e.to_string())?
+        .into_iter()
+        .collect();
     let (est_a, gt_a) = associate(&est, &gt, 0.01);
     let Some(first) = gt_a.poses.first() else {
         return Err("no estimate within 0.01 s of a ground-truth stamp".into());
     };
     let g_t_l0 = first * est_a.poses[0].inverse();
     reexpress(&tum, &g_t_l0)?;
-    let est_g = Trajectory {
+    let est_g = PoseTrack {
         stamps: est_a.stamps.clone(),
         poses: est_a.poses.iter().map(|p| g_t_l0 * p).collect(),
     };
@@ -210,6 +272,9 @@ pub fn replay(args: ReplayArgs) -> Result<(), String> {
         "model": model.display().to_string(),
         "scans": stats.scans,
         "refused": stats.refused,
+        "refined": health.refined,
+        "untrusted": health.untrusted,
+        "degenerate": health.degenerate,
         "associated": acc.poses,
         "accuracy": acc,
     });
@@ -224,11 +289,11 @@ pub fn replay(args: ReplayArgs) -> Result<(), String> {
         path.display(),
         tum.display()
     );
-    input_verdict(&stats)
+    Ok(())
 }
 
 /// A replay cut short by a damaged input fails (exit status 1) after its outputs are written.
-fn input_verdict(stats: &lidarpose_std::replay::ReplayStats) -> Result<(), String> {
+fn input_verdict(stats: &ReplayStats) -> Result<(), String> {
     match &stats.input_error {
         Some(e) => Err(format!(
             "the input ended early ({e}); the outputs hold the {} scans before it",

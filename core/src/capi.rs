@@ -27,85 +27,18 @@ use nalgebra::{Matrix3, Rotation3};
 use crate::engine::{Engine, EngineConfig};
 use crate::error::Error;
 use crate::health::Health;
+use crate::profile::Sensor;
 use crate::refine::RefineConfig;
 
-/// Status of every call. The numbers are the core's `Error` codes; 0 is success. A code is
-/// never reused for another meaning.
-#[repr(u32)]
-#[derive(Copy, Clone, Debug, PartialEq, Eq)]
-pub enum Status {
-    /// Success.
-    Ok = 0,
-    /// A configuration value is out of range.
-    InvalidConfig = 1,
-    /// An internal buffer length does not match the configuration.
-    BufferSize = 2,
-    /// `n == 0`: the scan holds no points.
-    EmptyScan = 3,
-    /// No finite point inside the projection window (for example all NaN).
-    NoValidPoints = 4,
-    /// The range scale is zero or not finite.
-    DegenerateScale = 5,
-    /// The network produced NaN or infinity.
-    NonFinite = 6,
-    /// The network's rotation block is rank deficient.
-    RankDeficient = 7,
-    /// `n` is above the capacity (`max_points`) set at `lidarpose_new`.
-    ScanTooLarge = 8,
-    /// `t_ns` is not after the previous accepted scan's.
-    TimeBackwards = 9,
-    /// The model file is missing, unreadable, or not ONNX.
-    ModelUnreadable = 10,
-    /// The model breaks the contract or does not match the configured projection.
-    ModelMismatch = 11,
-    /// The runtime failed while running the network.
-    Inference = 12,
-    /// The frame arena ran out; the frame's result was discarded. Use a larger arena.
-    ArenaExhausted = 13,
-    /// A required pointer argument was null.
-    NullPointer = 14,
-    /// A panic was caught inside the library; free the handle.
-    Panic = 15,
-}
-
-impl From<Error> for Status {
-    fn from(e: Error) -> Status {
-        match e {
-            Error::InvalidConfig => Status::InvalidConfig,
-            Error::BufferSize => Status::BufferSize,
-            Error::EmptyScan => Status::EmptyScan,
-            Error::NoValidPoints => Status::NoValidPoints,
-            Error::DegenerateScale => Status::DegenerateScale,
-            Error::NonFinite => Status::NonFinite,
-            Error::RankDeficient => Status::RankDeficient,
-            Error::ScanTooLarge => Status::ScanTooLarge,
-            Error::TimeBackwards => Status::TimeBackwards,
-            Error::ModelUnreadable => Status::ModelUnreadable,
-            Error::ModelMismatch => Status::ModelMismatch,
-            Error::Inference => Status::Inference,
-            Error::ArenaExhausted => Status::ArenaExhausted,
-            Error::NullPointer => Status::NullPointer,
-            Error::Panic => Status::Panic,
-        }
-    }
-}
-
-/// The sensor profile: it picks the projection the shipped models were trained with and the
-/// nominal frame period.
-#[repr(u32)]
-#[derive(Copy, Clone, Debug, PartialEq, Eq)]
-pub enum Sensor {
-    /// Flash LiDAR, lunar descent (models/flight.onnx): range-scaled 64 × 64 planes, 2 Hz.
-    FlashLunar = 0,
-    /// Velodyne VLP-16, drone (models/flight_drone.onnx): metric 128 × 32 planes, 10 Hz.
-    Vlp16Drone = 1,
-}
+mod status;
+pub use status::Status;
 
 /// The refinement (`lidarpose_config.refine`).
 #[repr(u32)]
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
 pub enum RefineMode {
-    /// The sensor profile's shipped setting (projective, 6 iterations, stride 6).
+    /// The sensor profile's shipped setting (`lidarpose_config_default` writes its
+    /// iterations and stride into `refine_iterations` and `refine_stride`).
     Default = 0,
     /// Off: the network's pose is the answer.
     Off = 1,
@@ -179,11 +112,9 @@ fn guard(f: impl FnOnce() -> Status) -> Status {
 }
 
 fn engine_config(cfg: &Config) -> Result<EngineConfig, Error> {
-    let mut ec = match cfg.sensor {
-        0 => EngineConfig::flash_lunar(),
-        1 => EngineConfig::vlp16_drone(),
-        _ => return Err(Error::InvalidConfig),
-    };
+    let mut ec = Sensor::from_code(cfg.sensor)
+        .ok_or(Error::InvalidConfig)?
+        .engine_config();
     if cfg.max_points > 0 {
         ec.projection.max_points = cfg.max_points as usize;
     }
@@ -228,9 +159,10 @@ pub unsafe extern "C" fn lidarpose_config_default(sensor: u32, out: *mut Config)
         if out.is_null() {
             return Status::NullPointer;
         }
-        if sensor > Sensor::Vlp16Drone as u32 {
+        let Some(profile) = Sensor::from_code(sensor) else {
             return Status::InvalidConfig;
-        }
+        };
+        let (refine_iterations, refine_stride) = profile.refine_iterations_stride();
         let cfg = Config {
             sensor,
             max_points: 0,
@@ -239,8 +171,8 @@ pub unsafe extern "C" fn lidarpose_config_default(sensor: u32, out: *mut Config)
             frame_period_ns: 0,
             arena_bytes: 0,
             refine: RefineMode::Default as u32,
-            refine_iterations: 6,
-            refine_stride: 6,
+            refine_iterations: u32::from(refine_iterations),
+            refine_stride: u32::from(refine_stride),
         };
         // SAFETY: `out` is non-null and writable per the contract.
         unsafe { out.write(cfg) };
@@ -469,5 +401,99 @@ mod tests {
         }
         let unknown = unsafe { CStr::from_ptr(lidarpose_status_str(99)) };
         assert_eq!(unknown.to_str().unwrap(), "unknown status");
+    }
+
+    /// `Status` is generated from `Error`'s list (its variants, codes and docs in
+    /// core/src/error.rs) into core/src/capi/status.rs, which cbindgen reads. This fails when
+    /// the two part; `LIDARPOSE_BLESS=1 cargo test --release -p lidarpose-core --features capi
+    /// status_is_generated` rewrites the file.
+    #[test]
+    fn status_is_generated_from_error() {
+        let fresh = status_source(include_str!("error.rs"));
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src/capi/status.rs");
+        if std::env::var_os("LIDARPOSE_BLESS").is_some() {
+            std::fs::write(&path, &fresh).unwrap();
+            return;
+        }
+        let committed = std::fs::read_to_string(&path).unwrap_or_default();
+        assert!(
+            committed == fresh,
+            "core/src/capi/status.rs is out of date; regenerate it with LIDARPOSE_BLESS=1 \
+             cargo test --release -p lidarpose-core --features capi status_is_generated"
+        );
+    }
+
+    /// The variants of `pub enum Error` in `error_rs`: (doc lines, name, code).
+    fn error_variants(error_rs: &str) -> Vec<(Vec<String>, String, u32)> {
+        let body = error_rs
+            .split("pub enum Error {")
+            .nth(1)
+            .and_then(|b| b.split("\n}").next())
+            .expect("error.rs holds `pub enum Error { … }`");
+        let mut docs = Vec::new();
+        let mut out = Vec::new();
+        for line in body.lines().map(str::trim) {
+            if let Some(d) = line.strip_prefix("///") {
+                docs.push(d.trim_start().to_string());
+            } else if let Some((name, code)) =
+                line.strip_suffix(',').and_then(|l| l.split_once(" = "))
+            {
+                out.push((
+                    std::mem::take(&mut docs),
+                    name.to_string(),
+                    code.parse().unwrap(),
+                ));
+            }
+        }
+        // The parse saw exactly the variants the compiler sees.
+        let seen: Vec<(String, u32)> = out.iter().map(|(_, n, c)| (n.clone(), *c)).collect();
+        let want: Vec<(String, u32)> = Error::ALL
+            .iter()
+            .map(|e| (std::format!("{e:?}"), e.code()))
+            .collect();
+        assert_eq!(seen, want, "error.rs parsed");
+        out
+    }
+
+    fn status_source(error_rs: &str) -> String {
+        use std::fmt::Write as _;
+        let variants = error_variants(error_rs);
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "//! Generated from `Error`'s list (core/src/error.rs) by the test"
+        );
+        let _ = writeln!(
+            s,
+            "//! `capi::tests::status_is_generated_from_error`: do not edit."
+        );
+        let _ = writeln!(s);
+        let _ = writeln!(s, "use crate::error::Error;");
+        let _ = writeln!(s);
+        let _ = writeln!(s, "/// Status of every call. The numbers are the core's `Error` codes; 0 is success. A code is");
+        let _ = writeln!(s, "/// never reused for another meaning.");
+        let _ = writeln!(s, "#[repr(u32)]");
+        let _ = writeln!(s, "#[derive(Copy, Clone, Debug, PartialEq, Eq)]");
+        let _ = writeln!(s, "pub enum Status {{");
+        let _ = writeln!(s, "    /// Success.");
+        let _ = writeln!(s, "    Ok = 0,");
+        for (docs, name, code) in &variants {
+            for d in docs {
+                let _ = writeln!(s, "    /// {d}");
+            }
+            let _ = writeln!(s, "    {name} = {code},");
+        }
+        let _ = writeln!(s, "}}");
+        let _ = writeln!(s);
+        let _ = writeln!(s, "impl From<Error> for Status {{");
+        let _ = writeln!(s, "    fn from(e: Error) -> Status {{");
+        let _ = writeln!(s, "        match e {{");
+        for (_, name, _) in &variants {
+            let _ = writeln!(s, "            Error::{name} => Status::{name},");
+        }
+        let _ = writeln!(s, "        }}");
+        let _ = writeln!(s, "    }}");
+        let _ = writeln!(s, "}}");
+        s
     }
 }

@@ -15,17 +15,19 @@ pub enum Error {
     InvalidConfig = 1,
     /// A caller-provided buffer has the wrong length for the configuration.
     BufferSize = 2,
-    /// The scan holds no points at all.
+    /// The scan holds no points at all (`n == 0` at the C boundary).
     EmptyScan = 3,
     /// The scan holds points, but none is finite and inside the projection window.
     NoValidPoints = 4,
     /// The range-scaled normalization found no usable scale (median range zero or not finite).
     DegenerateScale = 5,
-    /// A matrix given to `so3` holds NaN or infinity.
+    /// The network produced NaN or infinity, or a matrix given to `so3` holds one.
     NonFinite = 6,
-    /// A matrix given to `so3` is (numerically) rank deficient: no unique rotation is near it.
+    /// The network's rotation block (a matrix given to `so3`) is numerically rank deficient:
+    /// no unique rotation is near it.
     RankDeficient = 7,
-    /// The scan holds more points than the capacity set at init (nothing was projected).
+    /// The scan holds more points than the capacity set at init (`max_points`; nothing was
+    /// projected).
     ScanTooLarge = 8,
     /// The scan's timestamp is not after the previous accepted scan's (nothing was projected).
     TimeBackwards = 9,

@@ -3,6 +3,17 @@
 //! Every successful engine step returns a [`Health`]: flags a caller can act on, and the
 //! measurements behind them. It is `repr(C)` and is handed to C unchanged (`lidarpose.h`).
 //! A failed step returns an [`crate::Error`] instead and changes no state.
+//!
+//! Every flag is decided here, one function per stage's figures: [`Health::projected`]
+//! (validate and project), [`Health::record_rotation_block`] (network and so3),
+//! [`Health::record_refinement`] (refine) and [`Health::record_prior`] (the caller's prior
+//! against the final rotation). The engine only hands them its figures.
+
+use crate::pose::RelativePose;
+use crate::projection::FrameReport;
+use crate::refine::{Fallback, Refined};
+use crate::so3::angle_between_deg;
+use nalgebra::Rotation3;
 
 /// This frame started a new sequence (the first scan after init or `reset`): there is no
 /// pair yet, the relative pose is the identity and the accumulated pose is W = L(0).
@@ -102,6 +113,91 @@ pub struct Health {
 }
 
 impl Health {
+    /// The figures of the validate and project stages: the point counts and the pair's scale
+    /// of `report`, the time since the previous scan `dt_ns` against the nominal frame period
+    /// (`period_ns`, 0: unknown) times `max_frame_gap`, and `frames` accepted with this one.
+    /// Flags: [`HEALTH_RESET`], [`HEALTH_FEW_POINTS`], [`HEALTH_SCALE_STEP`],
+    /// [`HEALTH_FRAME_GAP`].
+    pub fn projected(
+        report: &FrameReport,
+        dt_ns: u64,
+        frames: u64,
+        period_ns: u64,
+        max_frame_gap: f32,
+    ) -> Health {
+        let stats = report.stats;
+        let mut flags = 0;
+        if !report.pair_ready {
+            flags |= HEALTH_RESET;
+        }
+        if (stats.used as f32) < HEALTH_MIN_USED_FRACTION * stats.input as f32 {
+            flags |= HEALTH_FEW_POINTS;
+        }
+        if report.reprojected {
+            flags |= HEALTH_SCALE_STEP;
+        }
+        if period_ns > 0 && dt_ns as f64 > max_frame_gap as f64 * period_ns as f64 {
+            flags |= HEALTH_FRAME_GAP;
+        }
+        Health {
+            flags,
+            points_in: stats.input,
+            points_used: stats.used,
+            points_dropped: stats.non_finite.saturating_add(stats.outside_window),
+            pair_scale: report.pair_scale,
+            dt_ns,
+            frames,
+            ..Health::default()
+        }
+    }
+
+    /// The network and so3 stages: the orthonormality residual of the network's raw rotation
+    /// block. Flag: [`HEALTH_ROTATION_RESIDUAL`] above [`HEALTH_RESIDUAL_LIMIT`] (or NaN).
+    pub fn record_rotation_block(&mut self, residual: f32) {
+        self.orthonormality_residual = residual;
+        if residual.is_nan() || residual > HEALTH_RESIDUAL_LIMIT {
+            self.flags |= HEALTH_ROTATION_RESIDUAL;
+        }
+    }
+
+    /// The refine stage: the refinement `r` of the network's pose `network` (both in the
+    /// sensor frame). Flags: [`HEALTH_REFINED`] when it was applied, [`HEALTH_DEGENERATE`]
+    /// when the geometry was, and [`HEALTH_NETWORK_DISAGREES`] when an applied refinement
+    /// moved the pose by more than the disagreement limits.
+    pub fn record_refinement(&mut self, network: &RelativePose, r: &Refined) {
+        self.refine_residual_m = r.residual_m;
+        self.refine_inlier_fraction = r.inlier_fraction;
+        self.refine_min_eigenvalue = r.min_eigenvalue;
+        self.refine_status = r.fallback.map_or(0, |f| f as u32 + 1);
+        if r.fallback == Some(Fallback::Degenerate) {
+            self.flags |= HEALTH_DEGENERATE;
+        }
+        if !r.applied() {
+            return;
+        }
+        self.flags |= HEALTH_REFINED;
+        let deg = angle_between_deg(&network.rotation, &r.relative.rotation);
+        let m = (network.translation - r.relative.translation).norm();
+        self.refine_correction_deg = deg;
+        self.refine_correction_m = m;
+        let t = r.relative.translation.norm();
+        if deg > HEALTH_DISAGREEMENT_DEG
+            || m > HEALTH_DISAGREEMENT_FRACTION * t + HEALTH_DISAGREEMENT_M
+        {
+            self.flags |= HEALTH_NETWORK_DISAGREES;
+        }
+    }
+
+    /// The caller's rotation prior against the final rotation. Flag:
+    /// [`HEALTH_PRIOR_DISAGREES`] beyond [`HEALTH_DISAGREEMENT_DEG`].
+    pub fn record_prior(&mut self, prior: Option<&Rotation3<f32>>, rotation: &Rotation3<f32>) {
+        if let Some(p) = prior {
+            if angle_between_deg(p, rotation) > HEALTH_DISAGREEMENT_DEG {
+                self.flags |= HEALTH_PRIOR_DISAGREES;
+            }
+        }
+    }
+
     /// Whether every flag in `mask` is set.
     pub const fn has(&self, mask: u32) -> bool {
         self.flags & mask == mask

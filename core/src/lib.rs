@@ -63,6 +63,7 @@ pub mod engine;
 pub mod error;
 pub mod health;
 pub mod pose;
+pub mod profile;
 pub mod projection;
 pub mod refine;
 pub mod so3;
@@ -72,6 +73,7 @@ pub use engine::{Engine, EngineConfig, Estimate, InitError};
 pub use error::Error;
 pub use health::Health;
 pub use pose::{PoseAccumulator, RelativePose};
+pub use profile::{Sensor, SensorGeometry};
 pub use projection::{
     FrameReport, FrameStats, Normalization, PairView, ProjectionConfig, Projector,
 };

@@ -66,14 +66,43 @@ impl RelativePose {
 
     /// The raw 12 values of eq. (3), with R projected onto SO(3) ([`so3::nearest_rotation`]).
     pub fn from_eq3(v: &[f32; 12]) -> Result<Self, crate::Error> {
+        RawPose::from_eq3(v).to_relative()
+    }
+}
+
+/// The network's raw output of eq. (3), unpacked once: the 3 × 3 rotation block, not yet a
+/// rotation, and T.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct RawPose {
+    /// The rotation block (from the column-major `r11 r21 r31 r12 … r33`).
+    pub rotation_block: Matrix3<f32>,
+    /// T.
+    pub translation: Vector3<f32>,
+}
+
+impl RawPose {
+    /// Unpacks `[r11 r21 r31 r12 r22 r32 r13 r23 r33 t1 t2 t3]` (eq. 3, R column-major).
+    pub fn from_eq3(v: &[f32; 12]) -> Self {
         let [r11, r21, r31, r12, r22, r32, r13, r23, r33, t1, t2, t3] = *v;
-        if !(t1.is_finite() && t2.is_finite() && t3.is_finite()) {
+        RawPose {
+            rotation_block: Matrix3::new(r11, r12, r13, r21, r22, r23, r31, r32, r33),
+            translation: Vector3::new(t1, t2, t3),
+        }
+    }
+
+    /// The Frobenius norm of `RᵀR − I` of the rotation block ([`so3::orthonormality_residual`]).
+    pub fn orthonormality_residual(&self) -> f32 {
+        so3::orthonormality_residual(&self.rotation_block)
+    }
+
+    /// The relative pose: the rotation block projected onto SO(3), T unchanged.
+    pub fn to_relative(&self) -> Result<RelativePose, crate::Error> {
+        if !self.translation.iter().all(|t| t.is_finite()) {
             return Err(crate::Error::NonFinite);
         }
-        let m = Matrix3::new(r11, r12, r13, r21, r22, r23, r31, r32, r33);
         Ok(RelativePose {
-            rotation: so3::nearest_rotation(&m)?,
-            translation: Vector3::new(t1, t2, t3),
+            rotation: so3::nearest_rotation(&self.rotation_block)?,
+            translation: self.translation,
         })
     }
 }

@@ -129,6 +129,11 @@ pub fn rotation_from_rpy(roll: f32, pitch: f32, yaw: f32) -> Rotation3<f32> {
     Rotation3::from_euler_angles(roll, pitch, yaw)
 }
 
+/// The angle of the rotation between `a` and `b` (of `aᵀ b`), degrees.
+pub fn angle_between_deg(a: &Rotation3<f32>, b: &Rotation3<f32>) -> f32 {
+    (a.inverse() * b).angle().to_degrees()
+}
+
 /// K with tr(R(q)ᵀ M) = qᵀ K q for q = (w, x, y, z).
 fn k_matrix(m: &Matrix3<f64>) -> [[f64; 4]; 4] {
     let (m11, m12, m13) = (m.m11, m.m12, m.m13);

@@ -2,7 +2,7 @@
 //! from a seed metres off, and no input (NaN, infinities, huge or tiny values, any seed) makes
 //! it panic or return a non-finite or improper pose.
 
-use lidarpose_core::refine::grid::SensorGrid;
+use lidarpose_core::profile::Sensor;
 use lidarpose_core::refine::{RefineConfig, Refiner};
 use lidarpose_core::RelativePose;
 use nalgebra::{Rotation3, Vector3};
@@ -43,7 +43,7 @@ fn flash_scan(pose: &RelativePose) -> Vec<[f32; 3]> {
 }
 
 fn refiner() -> Refiner<Vec<f32>> {
-    Refiner::with_owned_storage(RefineConfig::projective(SensorGrid::flash_128(), 6, 6)).unwrap()
+    Refiner::with_owned_storage(Sensor::FlashLunar.refine()).unwrap()
 }
 
 #[test]
@@ -99,7 +99,7 @@ proptest! {
         t in [value(), value(), value()],
         spinning in any::<bool>(),
     ) {
-        let sensor = if spinning { SensorGrid::vlp16() } else { SensorGrid::flash_128() };
+        let sensor = if spinning { Sensor::Vlp16Drone.grid() } else { Sensor::FlashLunar.grid() };
         let mut r = Refiner::with_owned_storage(RefineConfig::projective(sensor, 3, 1)).unwrap();
         // The first scan adds the real ground too, so that some frames do get matches.
         let ground = flash_scan(&RelativePose::identity());

@@ -17,7 +17,7 @@ use lidarpose_std::sim::terrain::craters::CraterField;
 use lidarpose_std::sim::terrain::roughness::{Boulders, Roughness};
 use lidarpose_std::sim::terrain::Dem;
 use lidarpose_std::sim::{
-    Flash, LunarConfig, Scenario, Sensor, Simulator, Surface, Terrain, Trajectory, Vlp16,
+    Flash, LunarConfig, Scenario, SimSensor, Simulator, Surface, Terrain, Trajectory, Vlp16,
 };
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -64,7 +64,7 @@ fn bench_sensor(
     group: &mut BenchmarkGroup<'_, WallTime>,
     name: &str,
     terrain: &Terrain,
-    sensor: Sensor,
+    sensor: SimSensor,
     flight: &Trajectory,
     stamp: f64,
     rng: &mut ChaCha8Rng,
@@ -92,7 +92,7 @@ fn simulate_scan(c: &mut Criterion) {
     let flight = Trajectory::random(Scenario::DroneMockup, 1);
     // A quarter of the way down: about 2.2 m up, near the origin. The DEM is dropped before
     // the lunar terrain is built.
-    let vlp16 = Sensor::Vlp16(Vlp16::default());
+    let vlp16 = SimSensor::Vlp16(Vlp16::default());
     let stamp = 0.25 * flight.duration();
     bench_sensor(
         &mut group,
@@ -106,7 +106,7 @@ fn simulate_scan(c: &mut Criterion) {
 
     let lunar = LunarConfig::default().generate(1).expect("lunar terrain");
     let descent = Trajectory::random(Scenario::LunarDescent, 1);
-    let flash = Sensor::Flash(Flash::default());
+    let flash = SimSensor::Flash(Flash::default());
     let stamp = 0.6 * descent.duration();
     bench_sensor(
         &mut group,

@@ -11,5 +11,6 @@
 pub mod io;
 pub mod replay;
 pub mod sim;
+pub mod stats;
 
 pub use lidarpose_core as core;

@@ -3,7 +3,8 @@
 
 use lidarpose_core::{Projector, RelativePose};
 use lidarpose_std::io::{read_kitti_poses, read_tum, KittiSequence};
-use lidarpose_std::sim::dataset::{self, DatasetConfig, Split};
+use lidarpose_std::sim::dataset::{DatasetConfig, Split};
+use lidarpose_std::sim::scenario::{default_sensor, flight, terrain};
 use lidarpose_std::sim::sequence::{run_sequence, SequenceOutputs};
 use lidarpose_std::sim::Scenario;
 use std::collections::{HashMap, HashSet};
@@ -60,9 +61,9 @@ fn the_paper_sized_plan_splits_by_terrain() {
 #[test]
 fn a_sequence_writes_consistent_outputs() {
     let scenario = Scenario::DroneMockup;
-    let terrain = dataset::terrain(scenario, 3).unwrap();
-    let trajectory = dataset::flight(scenario, 4, &terrain);
-    let projection = dataset::default_projection(scenario);
+    let terrain = terrain(scenario, 3).unwrap();
+    let trajectory = flight(scenario, 4, &terrain);
+    let projection = scenario.profile().projection();
     let dir = temp_dir("sequence");
     let outputs = SequenceOutputs {
         kitti: true,
@@ -73,7 +74,7 @@ fn a_sequence_writes_consistent_outputs() {
     let mut calls = 0;
     let summary = run_sequence(
         &terrain,
-        dataset::default_sensor(scenario),
+        default_sensor(scenario),
         &trajectory,
         4,
         &dir,
@@ -135,7 +136,7 @@ fn a_sequence_writes_consistent_outputs() {
     let before = std::fs::read(dir.join("poses_tum.txt")).unwrap();
     let again = run_sequence(
         &terrain,
-        dataset::default_sensor(scenario),
+        default_sensor(scenario),
         &trajectory,
         4,
         &dir,

@@ -28,7 +28,7 @@ fn small_lunar() -> LunarConfig {
 
 /// With noise off, every point placed with the sensor's ground-truth pose at its firing
 /// time lies on the terrain within 1 mm.
-fn points_lie_on_terrain(terrain: &Terrain, scenario: Scenario, sensor: Sensor) -> usize {
+fn points_lie_on_terrain(terrain: &Terrain, scenario: Scenario, sensor: SimSensor) -> usize {
     let trajectory = Trajectory::random(scenario, 11);
     let mount = sensor.mount();
     let sim = Simulator::new(terrain, sensor, mount, false, 1);
@@ -67,7 +67,7 @@ fn lunar_flash_points_lie_on_the_dem() {
     points_lie_on_terrain(
         &terrain,
         Scenario::LunarDescent,
-        Sensor::Flash(Flash::default()),
+        SimSensor::Flash(Flash::default()),
     );
 }
 
@@ -78,16 +78,16 @@ fn drone_vlp16_points_lie_on_the_dem_despite_motion_distortion() {
         tilt_deg: 15.0,
         ..Vlp16::default()
     };
-    points_lie_on_terrain(&terrain, Scenario::DroneMockup, Sensor::Vlp16(tilted));
+    points_lie_on_terrain(&terrain, Scenario::DroneMockup, SimSensor::Vlp16(tilted));
 }
 
 #[test]
-fn drone_vlp16_points_lie_on_the_arena_walls_crates_and_floor() {
-    let terrain = MockupConfig::in_arena().generate(5).unwrap();
+fn drone_vlp16_points_lie_on_the_room_walls_crates_and_floor() {
+    let terrain = MockupConfig::in_room().generate(5).unwrap();
     let raised = points_lie_on_terrain(
         &terrain,
         Scenario::DroneMockup,
-        Sensor::Vlp16(Vlp16::default()),
+        SimSensor::Vlp16(Vlp16::default()),
     );
     // Walls, crates and tripods rise above the 0.1 m mock-up: the fan sees them.
     assert!(raised > 1000, "only {raised} points above 0.2 m");
@@ -106,7 +106,7 @@ fn same_seed_same_bytes_other_seed_other_bytes() {
     }
     assert_ne!(a.levels()[0].dem().heights(), c.levels()[0].dem().heights());
     let scan = |terrain: &Terrain| {
-        let sensor = Sensor::Flash(Flash::default());
+        let sensor = SimSensor::Flash(Flash::default());
         let sim = Simulator::new(terrain, sensor.clone(), sensor.mount(), true, 3);
         let trajectory = Trajectory::random(Scenario::LunarDescent, 4);
         sim.scan(&trajectory, 10.0, &mut ChaCha8Rng::seed_from_u64(5))

@@ -155,6 +155,16 @@ static void check_new_failures(const char *mismatched, const char *dir) {
     lidarpose *lp = (lidarpose *)0x1; /* must stay untouched on failure */
     CHECK_STATUS(lidarpose_config_default(LIDARPOSE_SENSOR_FLASH_LUNAR, NULL), LIDARPOSE_STATUS_NULL_POINTER);
     CHECK_STATUS(lidarpose_config_default(7, &cfg), LIDARPOSE_STATUS_INVALID_CONFIG);
+    CHECK_STATUS(lidarpose_config_default(LIDARPOSE_SENSOR_HDL32E + 1, &cfg),
+                 LIDARPOSE_STATUS_INVALID_CONFIG);
+    /* Every profile has defaults, with its own refinement setting. */
+    CHECK_STATUS(lidarpose_config_default(LIDARPOSE_SENSOR_HDL32E, &cfg), LIDARPOSE_STATUS_OK);
+    CHECK(cfg.sensor == LIDARPOSE_SENSOR_HDL32E && cfg.refine_iterations == 16 &&
+              cfg.refine_stride == 2,
+          "HDL-32E defaults: sensor %u, iterations %u, stride %u", cfg.sensor,
+          cfg.refine_iterations, cfg.refine_stride);
+    CHECK_STATUS(lidarpose_config_default(LIDARPOSE_SENSOR_VLP16_DRONE, &cfg), LIDARPOSE_STATUS_OK);
+    CHECK(cfg.refine_iterations == 6 && cfg.refine_stride == 6, "VLP-16 refinement defaults");
     CHECK_STATUS(lidarpose_config_default(LIDARPOSE_SENSOR_FLASH_LUNAR, &cfg), LIDARPOSE_STATUS_OK);
     CHECK_STATUS(lidarpose_new(NULL, &cfg, &lp), LIDARPOSE_STATUS_NULL_POINTER);
     CHECK_STATUS(lidarpose_new(mismatched, NULL, &lp), LIDARPOSE_STATUS_NULL_POINTER);

@@ -9,16 +9,17 @@
 
 use nalgebra::{Isometry3, Rotation3};
 
-/// A stamped trajectory, seconds and `W_T_L`.
+/// A stamped trajectory, seconds and `W_T_L`: what an estimator wrote or ground truth
+/// recorded, one pose per scan (the simulator's `Trajectory` is a smooth function of time).
 #[derive(Clone, Debug, Default, PartialEq)]
-pub struct Trajectory {
+pub struct PoseTrack {
     /// Stamps, seconds, increasing.
     pub stamps: Vec<f64>,
     /// Poses, one per stamp.
     pub poses: Vec<Isometry3<f64>>,
 }
 
-impl Trajectory {
+impl PoseTrack {
     /// Appends one pose.
     pub fn push(&mut self, stamp: f64, pose: Isometry3<f64>) {
         self.stamps.push(stamp);
@@ -41,6 +42,17 @@ impl Trajectory {
             .windows(2)
             .map(|w| (w[1].translation.vector - w[0].translation.vector).norm())
             .sum()
+    }
+}
+
+impl FromIterator<(f64, Isometry3<f64>)> for PoseTrack {
+    /// The track of `(stamp, pose)` pairs, in order (as `read_tum` returns them).
+    fn from_iter<I: IntoIterator<Item = (f64, Isometry3<f64>)>>(poses: I) -> Self {
+        let mut t = PoseTrack::default();
+        for (s, p) in poses {
+            t.push(s, p);
+        }
+        t
     }
 }
 
@@ -67,7 +79,7 @@ pub fn matching_time_indices(a: &[f64], b: &[f64], max_diff: f64) -> Vec<(usize,
 
 /// evo's `associate_trajectories(ref, est)`: the two trajectories cut to their matched
 /// poses, in the order of the shorter one (the estimate when they are equally long).
-pub fn associate(est: &Trajectory, gt: &Trajectory, max_diff: f64) -> (Trajectory, Trajectory) {
+pub fn associate(est: &PoseTrack, gt: &PoseTrack, max_diff: f64) -> (PoseTrack, PoseTrack) {
     // evo: `traj_1` is the reference; the estimate's stamps are matched into it unless the
     // estimate is strictly longer, when the reference's are matched into the estimate.
     let est_longer = est.len() > gt.len();
@@ -79,8 +91,8 @@ pub fn associate(est: &Trajectory, gt: &Trajectory, max_diff: f64) -> (Trajector
     } else {
         matching_time_indices(&est.stamps, &gt.stamps, max_diff)
     };
-    let mut a = Trajectory::default();
-    let mut b = Trajectory::default();
+    let mut a = PoseTrack::default();
+    let mut b = PoseTrack::default();
     for (e, g) in pairs {
         a.push(est.stamps[e], est.poses[e]);
         b.push(gt.stamps[g], gt.poses[g]);
@@ -126,7 +138,7 @@ fn wrap_deg(d: f64) -> f64 {
 /// The per-frame roll, pitch, yaw errors of Table 7, degrees: for each k ≥ 1, the RPY of
 /// the estimate's relative rotation from k−1 to k minus the ground truth's, wrapped to ±180°.
 /// The trajectories must be associated (the shorter length is used).
-pub fn rpy_errors_deg(est: &Trajectory, gt: &Trajectory) -> Vec<[f64; 3]> {
+pub fn rpy_errors_deg(est: &PoseTrack, gt: &PoseTrack) -> Vec<[f64; 3]> {
     let n = est.len().min(gt.len());
     (1..n)
         .map(|k| {
@@ -139,7 +151,7 @@ pub fn rpy_errors_deg(est: &Trajectory, gt: &Trajectory) -> Vec<[f64; 3]> {
 
 /// The metrics of `est` against `gt`, which must be associated already (same length, the
 /// same frames). `None` when fewer than two poses are given.
-pub fn accuracy(est: &Trajectory, gt: &Trajectory) -> Option<Accuracy> {
+pub fn accuracy(est: &PoseTrack, gt: &PoseTrack) -> Option<Accuracy> {
     let n = est.len().min(gt.len());
     if n < 2 || est.len() != gt.len() {
         return None;

@@ -9,7 +9,8 @@
 //!   not aligned.
 //! * Statistics as evo computes them: RMSE, mean, median, population std, min, max, SSE.
 
-use crate::accuracy::Trajectory;
+use crate::accuracy::PoseTrack;
+use lidarpose_std::stats::percentile;
 use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
 
 /// Alignment of the estimate before APE.
@@ -30,7 +31,7 @@ pub struct Stats {
     pub rmse: f64,
     /// Mean.
     pub mean: f64,
-    /// Median (the mean of the two middle values for an even count, as numpy).
+    /// Median (numpy's: the two middle values interpolated for an even count).
     pub median: f64,
     /// Population standard deviation.
     pub std: f64,
@@ -53,16 +54,10 @@ pub fn stats(errors: &[f64]) -> Option<Stats> {
     let var = errors.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / n;
     let mut sorted = errors.to_vec();
     sorted.sort_by(f64::total_cmp);
-    let mid = sorted.len() / 2;
-    let median = if sorted.len() % 2 == 1 {
-        sorted[mid]
-    } else {
-        0.5 * (sorted[mid - 1] + sorted[mid])
-    };
     Some(Stats {
         rmse: (sse / n).sqrt(),
         mean,
-        median,
+        median: percentile(errors, 0.5),
         std: var.sqrt(),
         min: sorted[0],
         max: sorted[sorted.len() - 1],
@@ -106,7 +101,7 @@ pub fn umeyama(
 }
 
 /// APE on the translation part of associated trajectories.
-pub fn ape_translation(est: &Trajectory, gt: &Trajectory, alignment: Alignment) -> Option<Stats> {
+pub fn ape_translation(est: &PoseTrack, gt: &PoseTrack, alignment: Alignment) -> Option<Stats> {
     if est.len() != gt.len() {
         return None;
     }
@@ -126,7 +121,7 @@ pub fn ape_translation(est: &Trajectory, gt: &Trajectory, alignment: Alignment) 
 }
 
 /// RPE over one frame, translation part, consecutive pairs, not aligned.
-pub fn rpe_translation_1frame(est: &Trajectory, gt: &Trajectory) -> Option<Stats> {
+pub fn rpe_translation_1frame(est: &PoseTrack, gt: &PoseTrack) -> Option<Stats> {
     if est.len() != gt.len() {
         return None;
     }

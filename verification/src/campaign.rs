@@ -7,6 +7,7 @@
 use crate::metrics::Metrics;
 use crate::run::{load_rows, run_descent, DescentSpec, RowSpec, RunError};
 use lidarpose_std::sim::Scenario;
+use lidarpose_std::stats::percentile;
 use rayon::prelude::*;
 use std::path::Path;
 
@@ -96,28 +97,19 @@ pub fn record(run: &crate::run::DescentRun) -> RunRecord {
             .map(|(r, (label, m))| RowRecord {
                 label,
                 metrics: m,
-                refused: r.refused,
-                untrusted: r.untrusted,
-                refined: r.refined,
-                degenerate: r.degenerate,
-                min_eigenvalue: r.min_eigenvalue.is_finite().then_some(r.min_eigenvalue),
+                refused: r.health.refused,
+                untrusted: r.health.untrusted,
+                refined: r.health.refined,
+                degenerate: r.health.degenerate,
+                min_eigenvalue: r
+                    .health
+                    .min_eigenvalue
+                    .is_finite()
+                    .then_some(r.health.min_eigenvalue),
                 latency_p50_ms: percentile(&r.latency_ms, 0.5),
             })
             .collect(),
     }
-}
-
-/// The `p` quantile (0..1) by linear interpolation between order statistics (numpy's
-/// default); NaN for no values.
-pub fn percentile(values: &[f64], p: f64) -> f64 {
-    let mut v: Vec<f64> = values.iter().copied().filter(|x| !x.is_nan()).collect();
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    let pos = p.clamp(0.0, 1.0) * (v.len() - 1) as f64;
-    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
-    v[lo] + (v[hi] - v[lo]) * (pos - lo as f64)
 }
 
 /// The distribution of one metric of one row over the runs.

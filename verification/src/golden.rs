@@ -86,8 +86,9 @@ impl ModelReport {
     }
 }
 
+/// The shipped engine configuration of the sensor profile of the scenario named `scenario`.
 fn engine_config(scenario: &str) -> Option<EngineConfig> {
-    lidarpose_std::sim::dataset::scenario_named(scenario).map(crate::run::engine_config)
+    lidarpose_std::sim::scenario::scenario_named(scenario).map(|s| s.profile().engine_config())
 }
 
 fn frame<'a>(a: &'a Array, k: usize, model: &str, name: &str) -> Result<&'a [f32], GoldenError> {

@@ -2,7 +2,7 @@
 //! roll/pitch/yaw), evo's (APE with and without SE(3) alignment, RPE over 1 frame) and
 //! KITTI's segment error. The estimate and ground truth are associated first, as evo does.
 
-use crate::accuracy::{accuracy, associate, Accuracy, Trajectory};
+use crate::accuracy::{accuracy, associate, Accuracy, PoseTrack};
 use crate::ape::{ape_translation, rpe_translation_1frame, Alignment};
 use crate::segments::{segment_error_for, SegmentError};
 
@@ -25,7 +25,7 @@ pub struct Metrics {
 
 /// The metrics of `est` against `gt` after evo's association (`None` with fewer than three
 /// associated poses, too few for an SE(3) alignment).
-pub fn metrics(est: &Trajectory, gt: &Trajectory) -> Option<Metrics> {
+pub fn metrics(est: &PoseTrack, gt: &PoseTrack) -> Option<Metrics> {
     let (e, g) = associate(est, gt, MAX_DIFF_S);
     let paper = accuracy(&e, &g)?;
     Some(Metrics {

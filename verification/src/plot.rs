@@ -1,13 +1,20 @@
-//! PNG plots (plotters) of estimates against ground truth: the path in the W x–y plane (plan
-//! view), the W z coordinate against time (for a descent, the boresight of the first scan is
-//! W's z: altitude) and the position error against time; and the per-frame roll, pitch and
-//! yaw errors of Table 7 against time.
+//! PNG plots (plotters) of estimates against ground truth: the path seen from above (plan
+//! view, equal scales on both axes), the altitude against time and the position error
+//! against time; and the per-frame roll, pitch and yaw errors of Table 7 against time.
+//!
+//! Poses are `W_T_L` with W = L(0), the first scan's sensor frame, which a descent sees tilted
+//! (the flash LiDAR's boresight, W's z, points down). The path panels are drawn in the
+//! landing-site frame instead (z up, its origin on the ground at the site,
+//! [`crate::run::site_frame`]): estimate and ground truth both go through the same
+//! `Site_T_W`, so x–y is the plan view and z the altitude above the site.
 //!
 //! Text is drawn with the first TrueType font found in the usual system places (DejaVu,
 //! Liberation, FreeFont: Debian's `fonts-dejavu-core`). Without one the plot is still made,
 //! without text, and [`TrajectoryPlot::text`] says so.
 
-use crate::accuracy::{rpy_errors_deg, Trajectory};
+use crate::accuracy::{rpy_errors_deg, PoseTrack};
+use nalgebra::Isometry3;
+use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
 use std::sync::OnceLock;
@@ -53,12 +60,30 @@ pub struct PlotError {
     pub reason: String,
 }
 
-/// One panel: axis labels and ranges.
+/// One panel: axis labels and ranges, and whether a metre is as long on both axes.
 struct Panel {
     x_label: &'static str,
     y_label: &'static str,
     x: (f64, f64),
     y: (f64, f64),
+    equal: bool,
+}
+
+/// Chart margin and label areas, pixels.
+const MARGIN: u32 = 12;
+const X_LABEL_AREA: u32 = 40;
+const Y_LABEL_AREA: u32 = 60;
+
+/// `x` and `y` widened about their centres so that one unit takes as many pixels on both
+/// axes of a `w` × `h` plotting area.
+fn equal_scales(x: (f64, f64), y: (f64, f64), w: u32, h: u32) -> ((f64, f64), (f64, f64)) {
+    let (w, h) = (f64::from(w.max(1)), f64::from(h.max(1)));
+    let per_pixel = ((x.1 - x.0) / w).max((y.1 - y.0) / h);
+    let widen = |(lo, hi): (f64, f64), pixels: f64| {
+        let (mid, half) = (0.5 * (lo + hi), 0.5 * per_pixel * pixels);
+        (mid - half, mid + half)
+    };
+    (widen(x, w), widen(y, h))
 }
 
 /// One line: points, colour, legend label.
@@ -76,6 +101,85 @@ fn extent(values: impl Iterator<Item = f64>) -> (f64, f64) {
     }
     let pad = ((hi - lo) * 0.05).max(1e-6);
     (lo - pad, hi + pad)
+}
+
+/// The corner whose quarter of the `x` × `y` ranges holds the fewest points of `series`
+/// (the first of upper right, upper left, lower right, lower left on ties): where the legend
+/// hides least of a plan view.
+fn emptiest_corner(series: &[Line], x: (f64, f64), y: (f64, f64)) -> SeriesLabelPosition {
+    let (mid_x, mid_y) = (0.5 * (x.0 + x.1), 0.5 * (y.0 + y.1));
+    let mut counts = [0usize; 4];
+    for &(px, py) in series.iter().flat_map(|(points, _, _)| points) {
+        counts[usize::from(px < mid_x) + 2 * usize::from(py < mid_y)] += 1;
+    }
+    let corners = [
+        SeriesLabelPosition::UpperRight,
+        SeriesLabelPosition::UpperLeft,
+        SeriesLabelPosition::LowerRight,
+        SeriesLabelPosition::LowerLeft,
+    ];
+    let best = (0..4).min_by_key(|&i| counts[i]).unwrap_or(0);
+    corners[best].clone()
+}
+
+/// Draws one panel into `area`, with labels and legend when `text`.
+fn draw_panel(
+    area: &DrawingArea<BitMapBackend<'_>, Shift>,
+    spec: &Panel,
+    series: Vec<Line>,
+    text: bool,
+) -> Result<(), String> {
+    let err = |e: &dyn std::fmt::Display| e.to_string();
+    let mut builder = ChartBuilder::on(area);
+    builder.margin(MARGIN);
+    let labels = if text {
+        builder
+            .x_label_area_size(X_LABEL_AREA)
+            .y_label_area_size(Y_LABEL_AREA);
+        (Y_LABEL_AREA, X_LABEL_AREA)
+    } else {
+        (0, 0)
+    };
+    let (x, y) = if spec.equal {
+        let (w, h) = area.dim_in_pixel();
+        let plot = |side: u32, label: u32| side.saturating_sub(2 * MARGIN + label);
+        equal_scales(spec.x, spec.y, plot(w, labels.0), plot(h, labels.1))
+    } else {
+        (spec.x, spec.y)
+    };
+    let mut chart = builder
+        .build_cartesian_2d(x.0..x.1, y.0..y.1)
+        .map_err(|e| err(&e))?;
+    let mut mesh = chart.configure_mesh();
+    if text {
+        mesh.x_desc(spec.x_label).y_desc(spec.y_label);
+    } else {
+        mesh.disable_x_axis().disable_y_axis();
+    }
+    mesh.draw().map_err(|e| err(&e))?;
+    let corner = spec.equal.then(|| emptiest_corner(&series, x, y));
+    for (points, color, label) in series {
+        let drawn = chart
+            .draw_series(LineSeries::new(points, color.stroke_width(2)))
+            .map_err(|e| err(&e))?;
+        if text {
+            drawn
+                .label(label)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+        }
+    }
+    if text {
+        let mut legend = chart.configure_series_labels();
+        if let Some(corner) = corner {
+            legend.position(corner);
+        }
+        legend
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| err(&e))?;
+    }
+    Ok(())
 }
 
 /// Draws panels side by side into a `width` × 500 PNG at `path`, each with its lines.
@@ -100,68 +204,43 @@ fn draw_panels(
     };
     let areas = root.split_evenly((1, panels.len()));
     for (area, (spec, series)) in areas.iter().zip(panels) {
-        let mut builder = ChartBuilder::on(area);
-        builder.margin(12);
-        if text {
-            builder.x_label_area_size(40).y_label_area_size(60);
-        }
-        let mut chart = builder
-            .build_cartesian_2d(spec.x.0..spec.x.1, spec.y.0..spec.y.1)
-            .map_err(|e| err(&e))?;
-        let mut mesh = chart.configure_mesh();
-        if text {
-            mesh.x_desc(spec.x_label).y_desc(spec.y_label);
-        } else {
-            mesh.disable_x_axis().disable_y_axis();
-        }
-        mesh.draw().map_err(|e| err(&e))?;
-        for (points, color, label) in series {
-            let drawn = chart
-                .draw_series(LineSeries::new(points, color.stroke_width(2)))
-                .map_err(|e| err(&e))?;
-            if text {
-                drawn
-                    .label(label)
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
-            }
-        }
-        if text {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .draw()
-                .map_err(|e| err(&e))?;
-        }
+        draw_panel(area, &spec, series, text).map_err(|e| err(&e))?;
     }
     root.present().map_err(|e| err(&e))?;
     Ok(TrajectoryPlot { text })
 }
 
-/// Draws `est` (red) against `gt` (black) into a 1500 × 500 PNG at `path`.
+/// Draws `est` (red) against `gt` (black) into a 1500 × 500 PNG at `path`, in the
+/// landing-site frame `site_t_w` (`Site_T_W`).
 pub fn trajectory_png(
     path: &Path,
     title: &str,
-    est: &Trajectory,
-    gt: &Trajectory,
+    est: &PoseTrack,
+    gt: &PoseTrack,
+    site_t_w: &Isometry3<f64>,
 ) -> Result<TrajectoryPlot, PlotError> {
-    trajectories_png(path, title, gt, &[("estimate", est)])
+    trajectories_png(path, title, gt, &[("estimate", est)], site_t_w)
 }
 
 /// Draws each labelled estimate (red, blue, green, magenta) against `gt` (black): plan
-/// view, altitude against time, position error against time. Estimates and ground truth
+/// view, altitude above the site against time, position error against time, positions
+/// taken to the landing-site frame by `site_t_w` (`Site_T_W`). Estimates and ground truth
 /// are associated already (the same frames).
 pub fn trajectories_png(
     path: &Path,
     title: &str,
-    gt: &Trajectory,
-    ests: &[(&str, &Trajectory)],
+    gt: &PoseTrack,
+    ests: &[(&str, &PoseTrack)],
+    site_t_w: &Isometry3<f64>,
 ) -> Result<TrajectoryPlot, PlotError> {
-    let xyz = |t: &Trajectory, i: usize| -> Vec<f64> {
-        t.poses.iter().map(|p| p.translation.vector[i]).collect()
+    let xyz = |t: &PoseTrack, i: usize| -> Vec<f64> {
+        t.poses
+            .iter()
+            .map(|p| (site_t_w * p).translation.vector[i])
+            .collect()
     };
     let t0 = gt.stamps.first().copied().unwrap_or(0.0);
-    let times = |t: &Trajectory| -> Vec<f64> { t.stamps.iter().map(|s| s - t0).collect() };
+    let times = |t: &PoseTrack| -> Vec<f64> { t.stamps.iter().map(|s| s - t0).collect() };
     let all = |i: usize| -> Vec<f64> {
         let mut v = xyz(gt, i);
         for (_, e) in ests {
@@ -169,14 +248,14 @@ pub fn trajectories_png(
         }
         v
     };
-    let errors = |e: &Trajectory| -> Vec<f64> {
+    let errors = |e: &PoseTrack| -> Vec<f64> {
         e.poses
             .iter()
             .zip(&gt.poses)
             .map(|(a, b)| (a.translation.vector - b.translation.vector).norm())
             .collect()
     };
-    let labelled = |f: &dyn Fn(&Trajectory) -> Vec<(f64, f64)>, with_gt: bool| -> Vec<Line> {
+    let labelled = |f: &dyn Fn(&PoseTrack) -> Vec<(f64, f64)>, with_gt: bool| -> Vec<Line> {
         let mut lines = Vec::new();
         if with_gt {
             lines.push((f(gt), BLACK, "ground truth".to_string()));
@@ -194,19 +273,21 @@ pub fn trajectories_png(
     let panels = vec![
         (
             Panel {
-                x_label: "W x (m)",
-                y_label: "W y (m)",
+                x_label: "site frame x (m)",
+                y_label: "site frame y (m)",
                 x: extent(all(0).into_iter()),
                 y: extent(all(1).into_iter()),
+                equal: true,
             },
             labelled(&|t| xyz(t, 0).into_iter().zip(xyz(t, 1)).collect(), true),
         ),
         (
             Panel {
                 x_label: "time (s)",
-                y_label: "W z (m)",
+                y_label: "altitude above the site (m)",
                 x: extent(times(gt).into_iter()),
                 y: extent(all(2).into_iter()),
+                equal: false,
             },
             labelled(&|t| times(t).into_iter().zip(xyz(t, 2)).collect(), true),
         ),
@@ -216,6 +297,7 @@ pub fn trajectories_png(
                 y_label: "|position error| (m)",
                 x: extent(times(gt).into_iter()),
                 y: extent(err_all.into_iter()),
+                equal: false,
             },
             labelled(&|t| times(t).into_iter().zip(errors(t)).collect(), false),
         ),
@@ -228,8 +310,8 @@ pub fn trajectories_png(
 pub fn angle_errors_png(
     path: &Path,
     title: &str,
-    gt: &Trajectory,
-    ests: &[(&str, &Trajectory)],
+    gt: &PoseTrack,
+    ests: &[(&str, &PoseTrack)],
 ) -> Result<TrajectoryPlot, PlotError> {
     let t0 = gt.stamps.first().copied().unwrap_or(0.0);
     let per: Vec<Vec<[f64; 3]>> = ests.iter().map(|(_, e)| rpy_errors_deg(e, gt)).collect();
@@ -260,10 +342,27 @@ pub fn angle_errors_png(
                     y_label: names[axis],
                     x: extent(times.iter().copied()),
                     y: extent(values.chain([0.0])),
+                    equal: false,
                 },
                 lines,
             )
         })
         .collect();
     draw_panels(path, title, panels)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::equal_scales;
+
+    #[test]
+    fn equal_scales_give_a_metre_the_same_pixels_on_both_axes() {
+        // 100 m by 4 m into 400 × 200 pixels: 0.25 m per pixel on both, the centres kept.
+        let (x, y) = equal_scales((0.0, 100.0), (-2.0, 2.0), 400, 200);
+        assert_eq!(x, (0.0, 100.0));
+        assert_eq!(y, (-25.0, 25.0));
+        let (x, y) = equal_scales((10.0, 12.0), (0.0, 100.0), 400, 200);
+        assert_eq!(((x.1 - x.0) / 400.0, (y.1 - y.0) / 200.0), (0.5, 0.5));
+        assert_eq!(0.5 * (x.0 + x.1), 11.0);
+    }
 }

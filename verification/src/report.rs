@@ -8,8 +8,8 @@ use crate::campaign::{
     record, requirements, run_all, summarize, Requirement, RowSummary, RunRecord,
 };
 use crate::plot::{angle_errors_png, trajectories_png};
-use crate::run::{load_rows, split_descents, DescentSpec, Estimator, RowSpec, RunError};
-use crate::timing::{run_frames, timing_scans, wall_report, WallReport};
+use crate::run::{load_rows, split_descents, DescentSpec, RowEstimator, RowSpec, RunError};
+use crate::timing::{run_frames, timing_descent, timing_scans, wall_report, WallReport};
 use lidarpose_std::sim::dataset::Split;
 use lidarpose_std::sim::Scenario;
 use std::fmt::Write as _;
@@ -71,7 +71,7 @@ pub fn scenario_report(
     let labels: Vec<&'static str> = rows.iter().map(|r| r.label).collect();
     let mut plots = Vec::new();
     if let Some(first) = runs.first() {
-        let ests: Vec<(&str, &crate::accuracy::Trajectory)> =
+        let ests: Vec<(&str, &crate::accuracy::PoseTrack)> =
             first.rows.iter().map(|r| (r.label, &r.est)).collect();
         let name = format!("{}_trajectory.png", scenario.name());
         let what = format!(
@@ -86,6 +86,7 @@ pub fn scenario_report(
             &format!("{what}: estimates against ground truth (black)"),
             &first.gt,
             &ests,
+            &first.site_t_w,
         )?;
         plots.push(name);
         let name = format!("{}_angles.png", scenario.name());
@@ -97,11 +98,11 @@ pub fn scenario_report(
         )?;
         plots.push(name);
     }
-    let scans = timing_scans(scenario, TIMING_FRAMES)?;
+    let scans = timing_scans(&timing_descent(scenario)?, TIMING_FRAMES)?;
     let mut timing = Vec::new();
     for (row, estimator) in load_rows(models, scenario, rows)? {
         // The engine's rows (the geometric baseline is not a flight configuration).
-        if let Estimator::Engine(mut engine) = estimator {
+        if let RowEstimator::Engine(mut engine) = estimator {
             let period = engine.config().frame_period_ns;
             let steps = run_frames(&mut engine, &scans, period)?;
             timing.push((row.label, wall_report(&steps, f64::INFINITY)));

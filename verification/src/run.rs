@@ -2,17 +2,17 @@
 //! (CNN-only against CNN-LSTM), each stepped through the engine on the same scans, with
 //! ground truth, per-frame latency and health kept for the metrics, reports and campaigns.
 
-use crate::accuracy::Trajectory;
+use crate::accuracy::PoseTrack;
+use crate::health::HealthCounts;
 use crate::metrics::{metrics, Metrics};
 use lidarpose_core::engine::StageTimes;
-use lidarpose_core::health::{
-    Health, HEALTH_DEGENERATE, HEALTH_REFINED, HEALTH_RESET, HEALTH_UNTRUSTED,
-};
+use lidarpose_core::health::Health;
 use lidarpose_core::pose::PoseAccumulator;
 use lidarpose_core::refine::{RefineConfig, Refiner};
-use lidarpose_core::{Engine, EngineConfig, Error, InitError, RelativePose};
+use lidarpose_core::{Engine, Error, InitError, RelativePose};
 use lidarpose_std::sim::dataset::{DatasetConfig, Split};
 use lidarpose_std::sim::{Descent, Scenario};
+use nalgebra::{Isometry3, Translation3};
 use std::path::Path;
 use std::time::Instant;
 
@@ -69,14 +69,6 @@ pub fn split_descents(scenario: Scenario, split: Split) -> Vec<DescentSpec> {
         .collect()
 }
 
-/// The engine configuration of each scenario's sensor (refinement on, as shipped).
-pub fn engine_config(scenario: Scenario) -> EngineConfig {
-    match scenario {
-        Scenario::LunarDescent => EngineConfig::flash_lunar(),
-        Scenario::DroneMockup => EngineConfig::vlp16_drone(),
-    }
-}
-
 /// How a row estimates.
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub enum RowKind {
@@ -98,36 +90,17 @@ pub struct RowSpec {
     pub kind: RowKind,
 }
 
-/// The shipped refinement settings of a scenario's sensor: those of its engine preset.
-pub fn refine_config(scenario: Scenario) -> RefineConfig {
-    engine_config(scenario).refine
-}
-
-/// The shipped flight model (CNN-LSTM) of a scenario.
-pub fn flight_model(scenario: Scenario) -> &'static str {
-    match scenario {
-        Scenario::LunarDescent => "flight.onnx",
-        Scenario::DroneMockup => "flight_drone.onnx",
-    }
-}
-
-/// The CNN-only model of a scenario.
-pub fn cnn_only_model(scenario: Scenario) -> &'static str {
-    match scenario {
-        Scenario::LunarDescent => "cnn_only.onnx",
-        Scenario::DroneMockup => "cnn_only_drone.onnx",
-    }
-}
-
 /// The rows of the paper's Table 5 (CNN-only, CNN-LSTM) and of the refinement issue
-/// (CNN-LSTM + refinement; refinement alone from constant velocity).
+/// (CNN-LSTM + refinement; refinement alone from constant velocity), with the models and
+/// the refinement of the scenario's sensor profile.
 pub fn shipped_rows(scenario: Scenario) -> Vec<RowSpec> {
-    let refine = refine_config(scenario);
-    let lstm = flight_model(scenario);
+    let profile = scenario.profile();
+    let refine = profile.refine();
+    let lstm = profile.model_file();
     vec![
         RowSpec {
             label: "CNN-only",
-            model: cnn_only_model(scenario),
+            model: profile.cnn_only_model_file(),
             kind: RowKind::Network(None),
         },
         RowSpec {
@@ -173,7 +146,7 @@ pub enum RunError {
 }
 
 /// A row's estimator.
-pub enum Estimator {
+pub enum RowEstimator {
     /// The engine.
     Engine(Box<Engine>),
     /// Frame-to-frame refinement alone.
@@ -191,14 +164,14 @@ pub enum Estimator {
 
 /// One step's output: the pose, the stage times and the health word (engine only; the
 /// geometric baseline reports none).
-pub type StepOutput = (nalgebra::Isometry3<f64>, Option<StageTimes>, Option<Health>);
+pub type StepOutput = (Isometry3<f64>, Option<StageTimes>, Option<Health>);
 
-impl Estimator {
+impl RowEstimator {
     /// Forgets the sequence.
     pub fn reset(&mut self) {
         match self {
-            Estimator::Engine(e) => e.reset(),
-            Estimator::Geometric {
+            RowEstimator::Engine(e) => e.reset(),
+            RowEstimator::Geometric {
                 refiner,
                 accumulator,
                 last,
@@ -215,10 +188,10 @@ impl Estimator {
     /// One scan.
     pub fn step(&mut self, points: &[[f32; 3]], t_ns: u64) -> Result<StepOutput, Error> {
         match self {
-            Estimator::Engine(e) => e
+            RowEstimator::Engine(e) => e
                 .step(points, t_ns)
                 .map(|x| (x.pose, Some(x.times), Some(x.health))),
-            Estimator::Geometric {
+            RowEstimator::Geometric {
                 refiner,
                 accumulator,
                 last,
@@ -247,7 +220,7 @@ pub fn load_rows(
     models: &Path,
     scenario: Scenario,
     rows: &[RowSpec],
-) -> Result<Vec<(RowSpec, Estimator)>, RunError> {
+) -> Result<Vec<(RowSpec, RowEstimator)>, RunError> {
     rows.iter()
         .map(|row| {
             let init = |source| RunError::Init {
@@ -256,13 +229,13 @@ pub fn load_rows(
             };
             let estimator = match row.kind {
                 RowKind::Network(refine) => {
-                    let mut cfg = engine_config(scenario);
+                    let mut cfg = scenario.profile().engine_config();
                     cfg.refine = refine.unwrap_or(RefineConfig::off(cfg.refine.sensor));
-                    Estimator::Engine(Box::new(
+                    RowEstimator::Engine(Box::new(
                         Engine::from_path(models.join(row.model), cfg).map_err(init)?,
                     ))
                 }
-                RowKind::Geometric(refine) => Estimator::Geometric {
+                RowKind::Geometric(refine) => RowEstimator::Geometric {
                     refiner: Box::new(Refiner::with_owned_storage(refine).map_err(|code| {
                         init(InitError {
                             code,
@@ -285,21 +258,14 @@ pub struct RowRun {
     /// The row's label.
     pub label: &'static str,
     /// Its estimate, one pose per accepted scan.
-    pub est: Trajectory,
+    pub est: PoseTrack,
     /// Wall time of each inference step (every frame but the first), ms.
     pub latency_ms: Vec<f64>,
     /// The engine's stage split of the same frames.
     pub stages: Vec<StageTimes>,
-    /// Scans the engine refused (an error: no pose).
-    pub refused: usize,
-    /// Estimates whose health word carried an untrusted flag.
-    pub untrusted: usize,
-    /// Estimates whose refinement was applied.
-    pub refined: usize,
-    /// Estimates flagged degenerate.
-    pub degenerate: usize,
-    /// The smallest normalized Hessian eigenvalue met (infinite: never refined).
-    pub min_eigenvalue: f32,
+    /// Its health words added up (refused scans for every row; the rest for the engine's
+    /// rows, the geometric baseline reporting no health).
+    pub health: HealthCounts,
 }
 
 /// Every row over one descent, with its ground truth.
@@ -308,7 +274,9 @@ pub struct DescentRun {
     /// The descent.
     pub spec: DescentSpec,
     /// Ground truth at every scan.
-    pub gt: Trajectory,
+    pub gt: PoseTrack,
+    /// `Site_T_W`: W in the landing-site frame ([`site_frame`]), for plots of altitude.
+    pub site_t_w: Isometry3<f64>,
     /// One run per row.
     pub rows: Vec<RowRun>,
 }
@@ -323,10 +291,18 @@ impl DescentRun {
     }
 }
 
+/// `Site_T_W` of a descent: where W = L(0) sits in the landing-site frame, the terrain
+/// frame (z up) moved down to the ground at the site (the terrain's origin, where the
+/// descents end), so that a position's z there is its altitude above the site.
+pub fn site_frame(descent: &Descent) -> Isometry3<f64> {
+    let ground = descent.terrain.height(0.0, 0.0).unwrap_or(0.0);
+    Translation3::new(0.0, 0.0, -ground) * descent.iter().terrain_t_world()
+}
+
 /// Simulates the descent once and steps every engine through its scans (each reset first).
 pub fn run_descent(
     spec: DescentSpec,
-    engines: &mut [(RowSpec, Estimator)],
+    engines: &mut [(RowSpec, RowEstimator)],
 ) -> Result<DescentRun, RunError> {
     let descent = spec.descent()?;
     let mut rows: Vec<RowRun> = engines
@@ -335,18 +311,14 @@ pub fn run_descent(
             engine.reset();
             RowRun {
                 label: row.label,
-                est: Trajectory::default(),
+                est: PoseTrack::default(),
                 latency_ms: Vec::new(),
                 stages: Vec::new(),
-                refused: 0,
-                untrusted: 0,
-                refined: 0,
-                degenerate: 0,
-                min_eigenvalue: f32::INFINITY,
+                health: HealthCounts::default(),
             }
         })
         .collect();
-    let mut gt = Trajectory::default();
+    let mut gt = PoseTrack::default();
     for frame in descent.iter() {
         let points = frame.xyz();
         gt.push(frame.stamp, frame.w_t_l);
@@ -361,21 +333,18 @@ pub fn run_descent(
                         run.stages.extend(times);
                     }
                     if let Some(h) = health {
-                        run.untrusted += usize::from(h.flags & HEALTH_UNTRUSTED != 0);
-                        run.refined += usize::from(h.flags & HEALTH_REFINED != 0);
-                        run.degenerate += usize::from(h.flags & HEALTH_DEGENERATE != 0);
-                        // Refinement ran on this pair (applied, or judged and refused).
-                        let judged = h.flags & (HEALTH_REFINED | HEALTH_DEGENERATE) != 0
-                            || h.refine_status > 1;
-                        if h.flags & HEALTH_RESET == 0 && judged {
-                            run.min_eigenvalue = run.min_eigenvalue.min(h.refine_min_eigenvalue);
-                        }
+                        run.health.count(&h);
                     }
                     run.est.push(frame.stamp, pose);
                 }
-                Err(_) => run.refused += 1,
+                Err(_) => run.health.refuse(),
             }
         }
     }
-    Ok(DescentRun { spec, gt, rows })
+    Ok(DescentRun {
+        spec,
+        gt,
+        site_t_w: site_frame(&descent),
+        rows,
+    })
 }

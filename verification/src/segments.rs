@@ -4,7 +4,7 @@
 //! the error is `E = (P_first⁻¹ P_last)⁻¹ (Q_first⁻¹ Q_last)` of the estimate P and ground
 //! truth Q, scored as `|t(E)| / L` and `angle(E) / L`, then averaged over all segments.
 
-use crate::accuracy::Trajectory;
+use crate::accuracy::PoseTrack;
 use nalgebra::Isometry3;
 
 /// The devkit's segment lengths, metres.
@@ -27,7 +27,7 @@ pub struct SegmentError {
 }
 
 /// Path distance from the first pose at each pose (the devkit's `trajectoryDistances`).
-fn distances(gt: &Trajectory) -> Vec<f64> {
+fn distances(gt: &PoseTrack) -> Vec<f64> {
     let mut d = Vec::with_capacity(gt.len());
     let mut total = 0.0;
     for (k, p) in gt.poses.iter().enumerate() {
@@ -49,7 +49,7 @@ fn angle(e: &Isometry3<f64>) -> f64 {
 
 /// The segment error of associated trajectories over `lengths` (KITTI's by default, see
 /// [`segment_error_for`]). `None` when the trajectories differ in length or no segment fits.
-pub fn segment_error(est: &Trajectory, gt: &Trajectory, lengths: &[f64]) -> Option<SegmentError> {
+pub fn segment_error(est: &PoseTrack, gt: &PoseTrack, lengths: &[f64]) -> Option<SegmentError> {
     if est.len() != gt.len() || est.len() < 2 {
         return None;
     }
@@ -79,7 +79,7 @@ pub fn segment_error(est: &Trajectory, gt: &Trajectory, lengths: &[f64]) -> Opti
 /// KITTI's lengths when the ground-truth path is long enough for the shortest (100 m);
 /// otherwise the same eight lengths scaled to a path shorter than KITTI's (10 %, 20 %, …,
 /// 80 % of its length), so that short drone flights are scored the same way.
-pub fn segment_error_for(est: &Trajectory, gt: &Trajectory) -> Option<SegmentError> {
+pub fn segment_error_for(est: &PoseTrack, gt: &PoseTrack) -> Option<SegmentError> {
     let path = gt.path_length();
     if path > KITTI_LENGTHS_M[0] {
         segment_error(est, gt, &KITTI_LENGTHS_M)

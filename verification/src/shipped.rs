@@ -73,8 +73,9 @@ pub struct Tolerance {
     pub f32_abs: f64,
     /// Relative part of the f32 tolerance: an element passes when
     /// `|tract − golden| ≤ f32_abs + f32_rel · |golden|` (numpy's `allclose` rule). The LSTM
-    /// cell state reaches |c| ≈ 32, where one f32 ulp is 3.8e-6, so a purely absolute 1e-5
-    /// would fail on a few ulps of summation order. Absent in older manifests: 1e-6 (8 ulp).
+    /// cell state grows to tens, where a few f32 ulps of summation order exceed a purely
+    /// absolute tolerance (its range is in models/MODEL_CARD.md). Absent in older manifests:
+    /// 1e-6.
     #[serde(default = "default_f32_rel")]
     pub f32_rel: f64,
 }

@@ -4,15 +4,18 @@
 //! shared machine is noise.
 //!
 //! The scans are those of the first test-split descent of the scenario (terrains the models
-//! never saw), cycled when more frames are asked for than it has; timestamps keep the
-//! nominal period throughout. Frame 0 of a sequence is the reset frame (projection only, no
-//! network): it is reported apart and left out of the statistics and the budget.
+//! never saw). When more frames are asked for than it has, it is played forward and back
+//! ([`ping_pong`]: the descent, then the same scans in reverse, and again), so that every
+//! pair of consecutive scans is a pair of neighbouring scans of the descent, with no reset;
+//! timestamps keep the nominal period throughout. Frame 0 of a sequence is the reset frame
+//! (projection only, no network): it is reported apart and left out of the statistics and
+//! the budget.
 
-use crate::campaign::percentile;
 use lidarpose_core::{Engine, Error, Estimate};
 use lidarpose_std::io::kitti::{read_velodyne_bin, write_velodyne_bin};
 use lidarpose_std::sim::dataset::Split;
-use lidarpose_std::sim::Scenario;
+use lidarpose_std::sim::{Descent, Scenario};
+use lidarpose_std::stats::percentile;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -77,21 +80,39 @@ pub struct WallReport {
     pub pass: bool,
 }
 
-/// `frames` scans (plus the reset frame) from the first test-split descent of `scenario`.
-pub fn timing_scans(scenario: Scenario, frames: usize) -> Result<Vec<Vec<[f32; 3]>>, TimingError> {
+/// The first test-split descent of `scenario`, whose scans the timing runs step through.
+pub fn timing_descent(scenario: Scenario) -> Result<Descent, TimingError> {
     let spec = crate::run::split_descents(scenario, Split::Test)
         .into_iter()
         .next()
         .ok_or_else(|| TimingError::Setup("no test-split descent".into()))?;
-    let descent = spec
-        .descent()
-        .map_err(|e| TimingError::Setup(e.to_string()))?;
+    spec.descent()
+        .map_err(|e| TimingError::Setup(e.to_string()))
+}
+
+/// The scan of a descent of `n` scans at frame `k` when it is played forward and back:
+/// 0, 1, …, n − 1, n − 2, …, 1, 0, 1, … (always 0 for a single scan).
+pub fn ping_pong(k: usize, n: usize) -> usize {
+    if n < 2 {
+        return 0;
+    }
+    let m = k % (2 * (n - 1));
+    if m < n {
+        m
+    } else {
+        2 * (n - 1) - m
+    }
+}
+
+/// `frames` scans (plus the reset frame) from `descent`, played forward and back
+/// ([`ping_pong`]) when it has fewer.
+pub fn timing_scans(descent: &Descent, frames: usize) -> Result<Vec<Vec<[f32; 3]>>, TimingError> {
     let scans: Vec<Vec<[f32; 3]>> = descent.iter().take(frames + 1).map(|f| f.xyz()).collect();
     if scans.is_empty() {
         return Err(TimingError::Setup("the descent has no scans".into()));
     }
     Ok((0..=frames)
-        .map(|k| scans[k % scans.len()].clone())
+        .map(|k| scans[ping_pong(k, scans.len())].clone())
         .collect())
 }
 
@@ -182,7 +203,7 @@ pub struct InstructionReport {
     pub counts: Vec<u64>,
     /// Smallest of `counts`.
     pub min: u64,
-    /// Median of `counts`.
+    /// Median of `counts` ([`percentile`], rounded to an instruction).
     pub median: u64,
     /// Largest of `counts`.
     pub max: u64,
@@ -269,10 +290,12 @@ pub fn callgrind_counts(
             )))
         }
     };
-    let mut sorted = counts.clone();
-    sorted.sort_unstable();
-    let (min, max) = (sorted[0], sorted[sorted.len() - 1]);
-    let median = sorted[sorted.len() / 2];
+    let (min, max) = (
+        counts.iter().copied().min().unwrap_or(0),
+        counts.iter().copied().max().unwrap_or(0),
+    );
+    let as_f64: Vec<f64> = counts.iter().map(|&c| c as f64).collect();
+    let median = percentile(&as_f64, 0.5).round() as u64;
     Ok(InstructionReport {
         reset_frame,
         min,
@@ -283,4 +306,18 @@ pub fn callgrind_counts(
         budget,
         counts,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ping_pong;
+
+    #[test]
+    fn ping_pong_goes_forward_and_back_without_a_jump() {
+        let played: Vec<usize> = (0..12).map(|k| ping_pong(k, 4)).collect();
+        assert_eq!(played, [0, 1, 2, 3, 2, 1, 0, 1, 2, 3, 2, 1]);
+        assert!((0..100).all(|k| ping_pong(k, 1) == 0 && ping_pong(k, 2) == k % 2));
+        // Within the descent, frame k is scan k.
+        assert!((0..215).all(|k| ping_pong(k, 215) == k));
+    }
 }

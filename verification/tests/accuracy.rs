@@ -1,10 +1,10 @@
 //! The accuracy metrics on trajectories whose answers are known by construction.
 
-use lidarpose_verify::accuracy::{accuracy, associate, matching_time_indices, Trajectory};
+use lidarpose_verify::accuracy::{accuracy, associate, matching_time_indices, PoseTrack};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
-fn straight(n: usize, step: f64) -> Trajectory {
-    let mut t = Trajectory::default();
+fn straight(n: usize, step: f64) -> PoseTrack {
+    let mut t = PoseTrack::default();
     for k in 0..n {
         t.push(
             k as f64 * 0.1,
@@ -41,7 +41,7 @@ fn an_end_offset_and_a_constant_offset_give_the_expected_errors() {
 #[test]
 fn a_constant_yaw_error_per_frame_shows_in_yaw_only() {
     let gt = straight(21, 1.0);
-    let mut est = Trajectory::default();
+    let mut est = PoseTrack::default();
     let mut pose = Isometry3::identity();
     let step = 0.1f64.to_radians();
     for (k, &t) in gt.stamps.iter().enumerate() {
@@ -71,7 +71,7 @@ fn association_matches_nearest_stamps_within_max_diff_as_evo() {
     assert!(m.iter().all(|&(i, j)| j == 10 * i));
     // 0.02 s away from every stamp: no match.
     assert!(matching_time_indices(&[5.0], &gt, 0.01).is_empty());
-    let (mut a, mut b) = (Trajectory::default(), Trajectory::default());
+    let (mut a, mut b) = (PoseTrack::default(), PoseTrack::default());
     for &t in &gt {
         b.push(t, Isometry3::identity());
     }

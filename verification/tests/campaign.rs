@@ -2,9 +2,10 @@
 
 use lidarpose_std::sim::dataset::Split;
 use lidarpose_std::sim::Scenario;
+use lidarpose_std::stats::percentile;
 use lidarpose_verify::accuracy::Accuracy;
 use lidarpose_verify::campaign::{
-    campaign_descent, distribution, percentile, requirements, summarize, RowRecord, RunRecord,
+    campaign_descent, distribution, requirements, summarize, RowRecord, RunRecord,
     CAMPAIGN_TERRAIN_BASE,
 };
 use lidarpose_verify::metrics::Metrics;

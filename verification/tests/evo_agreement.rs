@@ -3,7 +3,7 @@
 //! relative, on the same files, with the timestamps associated as evo does (max_diff 0.01 s).
 
 use lidarpose_std::io::read_tum;
-use lidarpose_verify::accuracy::{associate, Trajectory};
+use lidarpose_verify::accuracy::{associate, PoseTrack};
 use lidarpose_verify::ape::{ape_translation, rpe_translation_1frame, Alignment, Stats};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use std::path::Path;
@@ -13,8 +13,8 @@ const DIR: &str = concat!(
     "/../../shared/data/trajectories"
 );
 
-fn tum(name: &str) -> Trajectory {
-    let mut t = Trajectory::default();
+fn tum(name: &str) -> PoseTrack {
+    let mut t = PoseTrack::default();
     for (s, p) in read_tum(&Path::new(DIR).join(name)).unwrap_or_else(|e| panic!("{e}")) {
         t.push(s, p);
     }
@@ -22,9 +22,9 @@ fn tum(name: &str) -> Trajectory {
 }
 
 /// EuRoC ground truth as evo reads it: ns stamps, p x y z, q w x y z (the rest ignored).
-fn euroc(name: &str) -> Trajectory {
+fn euroc(name: &str) -> PoseTrack {
     let text = std::fs::read_to_string(Path::new(DIR).join(name)).unwrap();
-    let mut t = Trajectory::default();
+    let mut t = PoseTrack::default();
     for line in text
         .lines()
         .filter(|l| !l.starts_with('#') && !l.trim().is_empty())

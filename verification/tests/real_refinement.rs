@@ -7,8 +7,8 @@
 //! (which start from the network's seed): 16 iterations over every second cell. With (6, 6)
 //! it stops 5.6 cm short.
 
-use lidarpose_core::refine::grid::SensorGrid;
-use lidarpose_core::refine::{RefineConfig, Refiner};
+use lidarpose_core::profile::Sensor;
+use lidarpose_core::refine::Refiner;
 use lidarpose_core::RelativePose;
 use lidarpose_std::io::cloud::read_cloud;
 use nalgebra::{Matrix3, Matrix4, Rotation3, Vector3};
@@ -49,8 +49,7 @@ fn two_real_hdl32e_scans_register_to_the_reference_estimates() {
             .map(|q| [q[0], q[1], q[2]])
             .collect()
     };
-    let mut r =
-        Refiner::with_owned_storage(RefineConfig::projective(SensorGrid::hdl32e(), 16, 2)).unwrap();
+    let mut r = Refiner::with_owned_storage(Sensor::Hdl32e.refine()).unwrap();
     r.prepare(&xyz(&target));
     r.commit();
     r.prepare(&xyz(&source));

@@ -8,16 +8,17 @@ use lidarpose_core::health::{
     HEALTH_DEGENERATE, HEALTH_NETWORK_DISAGREES, HEALTH_PRIOR_DISAGREES, HEALTH_REFINED,
     HEALTH_RESET,
 };
+use lidarpose_core::profile::Sensor;
 use lidarpose_core::refine::RefineConfig;
 use lidarpose_core::{Engine, EngineConfig, Error, RelativePose};
 use lidarpose_std::sim::dataset::Split;
 use lidarpose_std::sim::{Descent, Flash, Scenario, Vlp16};
-use lidarpose_verify::run::{engine_config, split_descents};
+use lidarpose_verify::run::split_descents;
 use lidarpose_verify::shipped::models_dir;
 use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
 fn engines(scenario: Scenario, model: &str) -> (Engine, Engine) {
-    let on = engine_config(scenario);
+    let on = scenario.profile().engine_config();
     let off = EngineConfig {
         refine: RefineConfig::off(on.refine.sensor),
         ..on
@@ -221,11 +222,9 @@ fn bad_input_ends_in_documented_health_states_and_the_engine_goes_on() {
 #[test]
 fn a_scan_with_no_point_on_the_grid_leaves_the_seed() {
     // The engine's projection refuses such a scan first; the refiner itself says NoPoints.
-    use lidarpose_core::refine::{grid::SensorGrid, Fallback, Refiner};
+    use lidarpose_core::refine::{Fallback, Refiner};
     let craters = |x: f64, y: f64| 8.0 * (x / 23.0).sin() * (y / 17.0).cos();
-    let mut r =
-        Refiner::with_owned_storage(RefineConfig::projective(SensorGrid::flash_128(), 6, 6))
-            .unwrap();
+    let mut r = Refiner::with_owned_storage(Sensor::FlashLunar.refine()).unwrap();
     r.prepare(&flash_scan(&nadir(0.0, 0.0, 300.0), &craters));
     r.commit();
     let behind: Vec<[f32; 3]> = flash_scan(&nadir(1.0, 0.0, 300.0), &craters)

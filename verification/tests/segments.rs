@@ -1,13 +1,13 @@
 //! KITTI's segment error on trajectories whose answers are known by construction.
 
-use lidarpose_verify::accuracy::Trajectory;
+use lidarpose_verify::accuracy::PoseTrack;
 use lidarpose_verify::segments::{segment_error, segment_error_for, KITTI_LENGTHS_M};
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 
 /// 1,000 poses 1 m apart along x; `scale` stretches the positions, `yaw_per_frame` turns
 /// each pose about z by that much more than the last (radians), positions untouched.
-fn line(scale: f64, yaw_per_frame: f64) -> Trajectory {
-    let mut t = Trajectory::default();
+fn line(scale: f64, yaw_per_frame: f64) -> PoseTrack {
+    let mut t = PoseTrack::default();
     for k in 0..1000 {
         let r = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), k as f64 * yaw_per_frame);
         t.push(
@@ -65,7 +65,7 @@ fn a_heading_drift_is_scored_per_metre() {
 
 #[test]
 fn a_short_path_is_scored_on_lengths_scaled_to_it() {
-    let mut gt = Trajectory::default();
+    let mut gt = PoseTrack::default();
     for k in 0..200 {
         gt.push(
             k as f64 * 0.1,

@@ -3,7 +3,6 @@
 //! Rust code uses by default for that scenario, and the golden arrays consistent (shapes,
 //! state chained from zero).
 
-use lidarpose_std::sim::dataset::default_projection;
 use lidarpose_std::sim::sequence::projection_json;
 use lidarpose_std::sim::trajectory::Scenario;
 use lidarpose_verify::shipped::{read_npz, sha256_hex, Manifest, ShippedError, MAX_MODEL_BYTES};
@@ -71,7 +70,7 @@ fn a_changed_model_fails_the_digest_check() {
 #[test]
 fn golden_inputs_use_the_default_projection_of_their_scenario() {
     for (name, set) in manifest().inputs {
-        let want = projection_json(&default_projection(scenario(&set.scenario)));
+        let want = projection_json(&scenario(&set.scenario).profile().projection());
         assert_eq!(set.projection, want, "input set {name}");
         assert_eq!(
             set.split, "test",

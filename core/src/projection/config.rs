@@ -112,37 +112,6 @@ impl Default for ProjectionConfig {
 }
 
 impl ProjectionConfig {
-    /// The shipped lunar models' input (the flash LiDAR of the descent scenario): range-scaled
-    /// square 64 × 64 planes around range 1 along the boresight (optical z), q_f = 180 so
-    /// that the ±10° field of view (±0.176 s) fills both axes of the boresight plane, depth
-    /// continuous, scale hysteresis 5 %. (The paper's 128 × 32 at q_f = 320 saw only
-    /// ±0.05 s across track, about the lateral motion of five frames.) Chosen on the
-    /// validation split: see models/MODEL_CARD.md.
-    pub fn flash_lunar() -> Self {
-        ProjectionConfig {
-            plane_h: 64,
-            plane_w: 64,
-            depth_cells: 64,
-            q_f: 180.0,
-            centre: [0.0, 0.0, 1.0],
-            normalization: Normalization::RangeScaled { hysteresis: 0.05 },
-            quantize_depth: false,
-            ..ProjectionConfig::default()
-        }
-    }
-
-    /// The shipped drone models' input (the VLP-16 of the mock-up scenario): metric at
-    /// q_f = 20 on the paper's 128 × 32 planes, the window over the ground below (Velodyne x
-    /// points down in that mount), depth continuous: the frame-to-frame descent (about
-    /// 1.4 cm) is under a 5 cm cell, so quantizing depth would hide it.
-    pub fn vlp16_drone() -> Self {
-        ProjectionConfig {
-            centre: [1.4, 0.0, 0.0],
-            quantize_depth: false,
-            ..ProjectionConfig::default()
-        }
-    }
-
     /// Checks every field against its documented range.
     pub fn validate(&self) -> Result<(), Error> {
         let side_ok = |n: usize| (1..=MAX_PLANE_SIDE).contains(&n);

@@ -8,9 +8,9 @@
 use super::grid::{point, point_normal, SensorGrid};
 use nalgebra::{Matrix6, Vector3, Vector6};
 
-/// The sums of one pass.
+/// The Gauss–Newton normal equations of one pass (`H δ = −g`): their sums, not surface normals.
 #[derive(Copy, Clone, Debug)]
-pub struct Normal {
+pub struct NormalEquations {
     /// `Σ w J Jᵀ`.
     pub h: Matrix6<f64>,
     /// `Σ w J r`.
@@ -27,10 +27,10 @@ pub struct Normal {
     pub matched: u32,
 }
 
-impl Normal {
+impl NormalEquations {
     /// No term yet.
-    fn empty() -> Normal {
-        Normal {
+    fn empty() -> NormalEquations {
+        NormalEquations {
             h: Matrix6::zeros(),
             g: Vector6::zeros(),
             weight: 0.0,
@@ -81,11 +81,11 @@ pub fn accumulate(
     stride: usize,
     gates: &Gates,
     search: bool,
-) -> Normal {
+) -> NormalEquations {
     let (rows, cols) = sensor.dims();
     let step = sensor.angular_step();
     let wraps = sensor.wraps();
-    let mut out = Normal::empty();
+    let mut out = NormalEquations::empty();
     let (r_a, t_a) = a;
     for i in (0..rows * cols).step_by(stride.max(1)) {
         let Some(p) = point(source, i) else {
@@ -155,8 +155,8 @@ pub fn accumulate(
 /// (unit weights; each cell's own normal): the Hessian the registration has once aligned,
 /// from the newer scan's geometry alone, so that it does not depend on how good the seed was.
 /// It measures what the terrain can constrain.
-pub fn self_hessian(sensor: &SensorGrid, source: &[f32], stride: usize) -> Normal {
-    let mut out = Normal::empty();
+pub fn self_hessian(sensor: &SensorGrid, source: &[f32], stride: usize) -> NormalEquations {
+    let mut out = NormalEquations::empty();
     for i in (0..sensor.cells()).step_by(stride.max(1)) {
         let Some((p, n)) = point_normal(source, i) else {
             continue;
@@ -179,7 +179,7 @@ pub fn self_hessian(sensor: &SensorGrid, source: &[f32], stride: usize) -> Norma
 /// normals the translation block's trace is 1, so the value lies in [0, 1]: near 0 the
 /// registration cannot see some motion (a flat plane: the two in-plane translations and the
 /// rotation about its normal).
-pub fn smallest_normalized_eigenvalue(n: &Normal) -> f64 {
+pub fn smallest_normalized_eigenvalue(n: &NormalEquations) -> f64 {
     if n.matched == 0 || n.weight <= 0.0 {
         return 0.0;
     }
@@ -204,7 +204,7 @@ pub fn smallest_normalized_eigenvalue(n: &Normal) -> f64 {
 }
 
 /// The Gauss–Newton step `δ = −H⁻¹ g` (Cholesky), `None` when H is not positive definite.
-pub fn solve(n: &Normal) -> Option<Vector6<f64>> {
+pub fn solve(n: &NormalEquations) -> Option<Vector6<f64>> {
     let chol = nalgebra::Cholesky::new(n.h)?;
     let d = -chol.solve(&n.g);
     d.iter().all(|v| v.is_finite()).then_some(d)

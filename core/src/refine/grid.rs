@@ -41,37 +41,6 @@ pub enum SensorGrid {
 }
 
 impl SensorGrid {
-    /// The simulator's flash LiDAR: 128 × 128 pixels over 20° × 20°.
-    pub fn flash_128() -> SensorGrid {
-        let f = 64.0 / libm::tanf(10.0f32.to_radians());
-        SensorGrid::Pinhole {
-            width: 128,
-            height: 128,
-            focal: [f, f],
-        }
-    }
-
-    /// The Velodyne VLP-16: 16 rings from −15° in 2° steps, 1800 columns (0.2°).
-    pub fn vlp16() -> SensorGrid {
-        SensorGrid::Spinning {
-            rings: 16,
-            columns: 1800,
-            first_elevation_deg: -15.0,
-            elevation_step_deg: 2.0,
-        }
-    }
-
-    /// The Velodyne HDL-32E: 32 rings from −30.67° in 1.333° steps (to +10.67°), 2170
-    /// columns (0.166°, its firing interval at 10 Hz).
-    pub fn hdl32e() -> SensorGrid {
-        SensorGrid::Spinning {
-            rings: 32,
-            columns: 2170,
-            first_elevation_deg: -30.67,
-            elevation_step_deg: 41.34 / 31.0,
-        }
-    }
-
     /// (rows, columns).
     pub fn dims(&self) -> (usize, usize) {
         match *self {

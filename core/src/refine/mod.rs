@@ -29,7 +29,6 @@ use gauss_newton::{
     accumulate, apply, self_hessian, smallest_normalized_eigenvalue, solve, Gates, Transform,
 };
 use grid::{build, SensorGrid, CELL_FLOATS};
-use nalgebra::Rotation3;
 
 /// Whether and how to refine.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
@@ -53,11 +52,9 @@ pub const SEARCH_ITERATIONS: u8 = 2;
 
 /// The default [`RefineConfig::min_inlier_fraction`].
 pub const MIN_INLIER_FRACTION: f32 = 0.3;
-/// The default [`RefineConfig::min_eigenvalue`]. Measured: a flat plane gives 0, a VLP-16
-/// spinning in pure yaw over 1 cm swells 6e-8, while the smallest over 18,558 refined frames
-/// of 100 lunar descents on unseen terrain was 3.8e-5 and over 15,490 drone frames 8.1e-3
-/// (models/MODEL_CARD.md): the limit sits 80× above the smooth case and 7× below the lunar
-/// minimum.
+/// The default [`RefineConfig::min_eigenvalue`]: a flat plane gives 0 and smooth, self-similar
+/// motion a value near it, real terrain well above; the limit sits between the two (the
+/// measurements behind it are in models/MODEL_CARD.md).
 pub const DEGENERACY_LIMIT: f32 = 5e-6;
 
 /// The refinement's configuration, fixed at init.
@@ -346,9 +343,4 @@ impl Refiner<std::vec::Vec<f32>> {
         cfg.validate()?;
         Refiner::new(cfg, std::vec![f32::NAN; cfg.storage_len()])
     }
-}
-
-/// The angle between two rotations, degrees.
-pub fn angle_between_deg(a: &Rotation3<f32>, b: &Rotation3<f32>) -> f32 {
-    (a.inverse() * b).angle().to_degrees()
 }

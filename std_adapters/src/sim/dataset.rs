@@ -5,11 +5,8 @@
 //! [`super::sequence`]) and `index.json` listing every sequence with its split, seeds and
 //! counts. Sequence names are `<scenario>-t<terrain>-r<trajectory>`.
 
-use super::scan::Sensor;
-use super::sensor::{Flash, Vlp16};
+use super::scenario::{default_sensor, flight, scenario_named, terrain_in, Scenario, SCENARIOS};
 use super::sequence::{run_sequence, SequenceError, SequenceOutputs, SequenceSummary};
-use super::terrain::{LunarConfig, MockupConfig, Terrain};
-use super::trajectory::{Scenario, Trajectory};
 use lidarpose_core::ProjectionConfig;
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
@@ -70,9 +67,10 @@ pub struct DatasetConfig {
     /// Generate only this scenario's sequences (the same ones, with the same splits, as in
     /// the full dataset of this configuration).
     pub only: Option<Scenario>,
-    /// Fly the drone's mock-up inside the flight arena ([`MockupConfig::in_arena`]) instead
-    /// of on the open floor the shipped drone models know.
-    pub arena: bool,
+    /// Fly the drone's mock-up inside the flight room
+    /// ([`MockupConfig::in_room`](super::terrain::MockupConfig::in_room)) instead of on the
+    /// open floor the shipped drone models know.
+    pub room: bool,
 }
 
 impl Default for DatasetConfig {
@@ -83,59 +81,9 @@ impl Default for DatasetConfig {
             seed: 0,
             val_test: [0.15, 0.15],
             only: None,
-            arena: false,
+            room: false,
         }
     }
-}
-
-/// The default training projection of each scenario's sensor, the `flight` models' inputs:
-/// [`ProjectionConfig::vlp16_drone`] and [`ProjectionConfig::flash_lunar`] (their docs say
-/// why; chosen on the validation split, see models/MODEL_CARD.md).
-pub fn default_projection(scenario: Scenario) -> ProjectionConfig {
-    match scenario {
-        Scenario::DroneMockup => ProjectionConfig::vlp16_drone(),
-        Scenario::LunarDescent => ProjectionConfig::flash_lunar(),
-    }
-}
-
-/// The sensor each scenario flies.
-pub fn default_sensor(scenario: Scenario) -> Sensor {
-    match scenario {
-        Scenario::DroneMockup => Sensor::Vlp16(Vlp16::default()),
-        Scenario::LunarDescent => Sensor::Flash(Flash::default()),
-    }
-}
-
-/// The terrain of a scenario and seed (the drone's mock-up on the open floor).
-pub fn terrain(scenario: Scenario, seed: u64) -> Option<Terrain> {
-    terrain_in(scenario, seed, false)
-}
-
-/// The terrain of a scenario and seed; `arena` puts the drone's mock-up inside the flight
-/// arena (the lunar terrain has none).
-pub fn terrain_in(scenario: Scenario, seed: u64, arena: bool) -> Option<Terrain> {
-    match scenario {
-        Scenario::DroneMockup if arena => MockupConfig::in_arena().generate(seed),
-        Scenario::DroneMockup => MockupConfig::default().generate(seed),
-        Scenario::LunarDescent => LunarConfig::default().generate(seed),
-    }
-}
-
-/// The trajectory of a scenario and seed, its altitudes over the terrain's height at the
-/// site (lunar; the drone's are over the lab floor, z = 0).
-pub fn flight(scenario: Scenario, seed: u64, terrain: &Terrain) -> Trajectory {
-    let trajectory = Trajectory::random(scenario, seed);
-    match scenario {
-        Scenario::LunarDescent => trajectory.over_ground(terrain.height(0.0, 0.0).unwrap_or(0.0)),
-        Scenario::DroneMockup => trajectory,
-    }
-}
-
-/// Parses a scenario name.
-pub fn scenario_named(name: &str) -> Option<Scenario> {
-    [Scenario::LunarDescent, Scenario::DroneMockup]
-        .into_iter()
-        .find(|s| s.name() == name)
 }
 
 impl DatasetConfig {
@@ -143,10 +91,7 @@ impl DatasetConfig {
     pub fn plan(&self) -> Vec<Vec<SequenceSpec>> {
         let mut groups = Vec::new();
         let per = self.per_terrain.max(1);
-        for (si, scenario) in [Scenario::LunarDescent, Scenario::DroneMockup]
-            .into_iter()
-            .enumerate()
-        {
+        for (si, scenario) in SCENARIOS.into_iter().enumerate() {
             let count = if si == 0 {
                 self.trajectories.div_ceil(2)
             } else {
@@ -207,8 +152,9 @@ pub struct IndexEntry {
 
 /// Runs the plan in parallel (rayon, one terrain group per task), writing under `out`, and
 /// writes `out/index.json`. `outputs` decides the files per sequence (its `tensors`
-/// projection, when set, is replaced by each scenario's default unless `projection` is
-/// given). `on_sequence` is called after each finished sequence with (done, total).
+/// projection, when set, is replaced by each scenario's profile projection,
+/// [`Scenario::profile`], unless `projection` is given). `on_sequence` is called after each
+/// finished sequence with (done, total).
 pub fn run_dataset(
     cfg: &DatasetConfig,
     out: &Path,
@@ -228,7 +174,7 @@ pub fn run_dataset(
             let scenario = scenario_named(first.scenario).ok_or_else(|| {
                 SequenceError::Terrain(format!("unknown scenario {}", first.scenario))
             })?;
-            let terrain = terrain_in(scenario, first.terrain_seed, cfg.arena).ok_or_else(|| {
+            let terrain = terrain_in(scenario, first.terrain_seed, cfg.room).ok_or_else(|| {
                 SequenceError::Terrain(format!(
                     "{} terrain {} failed to generate",
                     first.scenario, first.terrain_seed
@@ -241,7 +187,7 @@ pub fn run_dataset(
                 let outputs = SequenceOutputs {
                     tensors: outputs
                         .tensors
-                        .map(|_| projection.unwrap_or_else(|| default_projection(scenario))),
+                        .map(|_| projection.unwrap_or_else(|| scenario.profile().projection())),
                     ..outputs.clone()
                 };
                 let summary = run_sequence(

@@ -3,10 +3,10 @@
 //! tests, the demo and the campaigns all draw their scans from here, so a descent with the
 //! same seeds is the same descent everywhere.
 
-use super::dataset::{default_sensor, flight, terrain};
-use super::scan::{Scan, Sensor, Simulator};
+use super::scan::{Scan, SimSensor, Simulator};
+use super::scenario::{default_sensor, flight, terrain, Scenario};
 use super::terrain::Terrain;
-use super::trajectory::{Scenario, Trajectory};
+use super::trajectory::Trajectory;
 use nalgebra::Isometry3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -19,7 +19,7 @@ pub struct Descent {
     /// The trajectory over it.
     pub trajectory: Trajectory,
     /// The sensor (its default mount).
-    pub sensor: Sensor,
+    pub sensor: SimSensor,
     /// Seeds the scan noise.
     pub noise_seed: u64,
 }
@@ -74,7 +74,7 @@ impl Descent {
 /// whatever is done with the frames before it.
 pub fn frames<'a>(
     terrain: &'a Terrain,
-    sensor: Sensor,
+    sensor: SimSensor,
     trajectory: &'a Trajectory,
     seed: u64,
 ) -> Frames<'a> {

@@ -7,7 +7,7 @@
 //! polished with a Newton step. The hit is bracketed by the cell's entry and exit, so it is
 //! the first crossing of the surface along the ray.
 
-use super::terrain::Dem;
+use super::terrain::dem::Dem;
 
 /// A ray: origin and unit direction, terrain frame.
 #[derive(Copy, Clone, Debug, PartialEq)]

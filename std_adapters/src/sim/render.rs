@@ -5,7 +5,7 @@
 //! colour scales are stretched between the 1st and 99th percentiles of the values shown, so
 //! that a few outliers do not flatten them.
 
-use super::scan::{FlashImages, Scan, Sensor, Simulator};
+use super::scan::{FlashImages, Scan, SimSensor, Simulator};
 use super::sensor::{Flash, Vlp16};
 use super::terrain::{Dem, LunarConfig, MockupConfig};
 use super::trajectory::{Scenario, Trajectory};
@@ -311,7 +311,7 @@ pub fn readme_pictures(dir: &Path) -> Result<Vec<PathBuf>, RenderError> {
     }
 
     let descent = Trajectory::random(Scenario::LunarDescent, 1);
-    let flash = Sensor::Flash(Flash::default());
+    let flash = SimSensor::Flash(Flash::default());
     let sim = Simulator::new(&lunar, flash.clone(), flash.mount(), true, 1);
     let scan = sim.scan(
         &descent,
@@ -333,7 +333,7 @@ pub fn readme_pictures(dir: &Path) -> Result<Vec<PathBuf>, RenderError> {
     hillshade(slab.dem(), &out("terrain_mockup.png"), 640)?;
 
     let flight = Trajectory::random(Scenario::DroneMockup, 1);
-    let vlp16 = Sensor::Vlp16(Vlp16::default());
+    let vlp16 = SimSensor::Vlp16(Vlp16::default());
     let sim = Simulator::new(&mockup, vlp16.clone(), vlp16.mount(), true, 1);
     let scan = sim.scan(
         &flight,

@@ -6,54 +6,55 @@
 //! expressed in the sensor frame at that instant (drivers do not de-skew). The flash LiDAR
 //! has a global shutter: the whole frame at `stamp`.
 
+use super::raycast::Ray;
 use super::sensor::{Flash, Vlp16};
 use super::terrain::Terrain;
 use super::trajectory::Trajectory;
-use super::Ray;
 use nalgebra::{Isometry3, Point3, Vector3};
 use rand::{Rng, RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
-/// A sensor model.
+/// A simulated sensor model (the engine's side of a sensor is its profile,
+/// [`lidarpose_core::profile::Sensor`]).
 #[derive(Clone, Debug, PartialEq)]
-pub enum Sensor {
+pub enum SimSensor {
     /// Velodyne VLP-16.
     Vlp16(Vlp16),
     /// Flash LiDAR.
     Flash(Flash),
 }
 
-impl Sensor {
+impl SimSensor {
     /// The CLI name.
     pub fn name(&self) -> &'static str {
         match self {
-            Sensor::Vlp16(_) => "vlp16",
-            Sensor::Flash(_) => "flash",
+            SimSensor::Vlp16(_) => "vlp16",
+            SimSensor::Flash(_) => "flash",
         }
     }
 
     /// Frames per second.
     pub fn rate_hz(&self) -> f64 {
         match self {
-            Sensor::Vlp16(s) => s.rate_hz,
-            Sensor::Flash(s) => s.rate_hz,
+            SimSensor::Vlp16(s) => s.rate_hz,
+            SimSensor::Flash(s) => s.rate_hz,
         }
     }
 
     /// The default mount, `B_T_S`.
     pub fn mount(&self) -> Isometry3<f64> {
         match self {
-            Sensor::Vlp16(s) => s.mount(),
-            Sensor::Flash(s) => s.mount(),
+            SimSensor::Vlp16(s) => s.mount(),
+            SimSensor::Flash(s) => s.mount(),
         }
     }
 
     /// Beams per scan (the organized grid: rings × columns, or rows × columns).
     pub fn beams(&self) -> usize {
         match self {
-            Sensor::Vlp16(s) => s.elevations_deg.len() * s.columns(),
-            Sensor::Flash(s) => s.size[0] * s.size[1],
+            SimSensor::Vlp16(s) => s.elevations_deg.len() * s.columns(),
+            SimSensor::Flash(s) => s.size[0] * s.size[1],
         }
     }
 }
@@ -105,7 +106,7 @@ pub struct Scan {
 #[derive(Clone, Debug)]
 pub struct Simulator<'a> {
     terrain: &'a Terrain,
-    sensor: Sensor,
+    sensor: SimSensor,
     mount: Isometry3<f64>,
     noise: bool,
     dead: Vec<bool>,
@@ -116,14 +117,14 @@ impl<'a> Simulator<'a> {
     /// beam that hits returns its exact range). The dead pixels are drawn from `seed`.
     pub fn new(
         terrain: &'a Terrain,
-        sensor: Sensor,
+        sensor: SimSensor,
         mount: Isometry3<f64>,
         noise: bool,
         seed: u64,
     ) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xdead_beef);
         let dead = match &sensor {
-            Sensor::Flash(f) if noise => (0..sensor.beams())
+            SimSensor::Flash(f) if noise => (0..sensor.beams())
                 .map(|_| rng.random::<f64>() < f.dead_fraction)
                 .collect(),
             _ => vec![false; sensor.beams()],
@@ -138,7 +139,7 @@ impl<'a> Simulator<'a> {
     }
 
     /// The sensor.
-    pub fn sensor(&self) -> &Sensor {
+    pub fn sensor(&self) -> &SimSensor {
         &self.sensor
     }
 
@@ -155,8 +156,8 @@ impl<'a> Simulator<'a> {
     /// The scan stamped `stamp`; `rng` draws its noise.
     pub fn scan(&self, trajectory: &Trajectory, stamp: f64, rng: &mut impl Rng) -> Scan {
         match &self.sensor {
-            Sensor::Vlp16(s) => self.vlp16(s, trajectory, stamp, rng),
-            Sensor::Flash(s) => self.flash(s, trajectory, stamp, rng),
+            SimSensor::Vlp16(s) => self.vlp16(s, trajectory, stamp, rng),
+            SimSensor::Flash(s) => self.flash(s, trajectory, stamp, rng),
         }
     }
 

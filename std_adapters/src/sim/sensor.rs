@@ -11,8 +11,20 @@
 //!   (column, row) looks along `((u + ½ − W/2)/f_x, (v + ½ − H/2)/f_y, 1)`. Default mount:
 //!   boresight at nadir, image-up forward: `x_S = −y_B`, `y_S = −x_B`, `z_S = −z_B`. An
 //!   optional tilt (≤ 15°) pitches the boresight forward.
+//!
+//! The geometry of each (rings, columns and elevations; image size and field of view) and its
+//! rate come from its sensor profile ([`Sensor::geometry`], [`Sensor::frame_period_ns`]), the
+//! same geometry the refinement's grid inverts ([`Sensor::grid`]), so that a simulated
+//! return falls on the grid cell of the beam that fired it. Noise, dropouts, range limits
+//! and tilt are the simulator's own.
 
+use lidarpose_core::profile::{Sensor, SensorGeometry};
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
+
+/// Frames per second of a frame period in ns.
+fn rate_hz(frame_period_ns: u64) -> f64 {
+    1e9 / frame_period_ns as f64
+}
 
 /// The VLP-16 model.
 #[derive(Clone, Debug, PartialEq)]
@@ -36,21 +48,48 @@ pub struct Vlp16 {
 }
 
 impl Default for Vlp16 {
+    /// The [`Sensor::Vlp16Drone`] profile's geometry and rate.
     fn default() -> Self {
-        Vlp16 {
-            elevations_deg: (0..16).map(|i| -15.0 + 2.0 * i as f64).collect(),
-            azimuth_step_deg: 0.2,
-            rate_hz: 10.0,
+        let profile = Sensor::Vlp16Drone;
+        Vlp16::from_geometry(profile.geometry(), profile.frame_period_ns())
+            .expect("the VLP-16 profile has a spinning geometry")
+    }
+}
+
+impl Vlp16 {
+    /// A spinning LiDAR of `geometry`'s rings (elevations `first + i · step`) and columns
+    /// (azimuth step `360° / columns`), firing a revolution every `frame_period_ns`, with the
+    /// VLP-16's noise, dropouts and range limits and no tilt. `None` for a flash geometry,
+    /// no rings or columns, or a zero frame period.
+    pub fn from_geometry(geometry: SensorGeometry, frame_period_ns: u64) -> Option<Vlp16> {
+        let SensorGeometry::Spinning {
+            rings,
+            columns,
+            first_elevation_deg,
+            elevation_step_deg,
+        } = geometry
+        else {
+            return None;
+        };
+        if rings == 0 || columns == 0 || frame_period_ns == 0 {
+            return None;
+        }
+        let (first, step) = (
+            f64::from(first_elevation_deg),
+            f64::from(elevation_step_deg),
+        );
+        Some(Vlp16 {
+            elevations_deg: (0..rings).map(|i| first + step * f64::from(i)).collect(),
+            azimuth_step_deg: 360.0 / f64::from(columns),
+            rate_hz: rate_hz(frame_period_ns),
             range_sigma: 0.03,
             range_limits: [0.2, 100.0],
             dropout: 0.02,
             incidence_dropout: 0.5,
             tilt_deg: 0.0,
-        }
+        })
     }
-}
 
-impl Vlp16 {
     /// Columns per revolution.
     pub fn columns(&self) -> usize {
         (360.0 / self.azimuth_step_deg).round() as usize
@@ -102,21 +141,42 @@ pub struct Flash {
 }
 
 impl Default for Flash {
+    /// The [`Sensor::FlashLunar`] profile's geometry and rate.
     fn default() -> Self {
-        Flash {
-            size: [128, 128],
-            fov_deg: [20.0, 20.0],
-            rate_hz: 2.0,
+        let profile = Sensor::FlashLunar;
+        Flash::from_geometry(profile.geometry(), profile.frame_period_ns())
+            .expect("the flash profile has a flash geometry")
+    }
+}
+
+impl Flash {
+    /// A flash LiDAR of `geometry`'s image size and field of view, a frame every
+    /// `frame_period_ns`, with the lunar flash LiDAR's noise, range, dead and dropped pixels
+    /// and no tilt. `None` for a spinning geometry, an empty image or a zero frame period.
+    pub fn from_geometry(geometry: SensorGeometry, frame_period_ns: u64) -> Option<Flash> {
+        let SensorGeometry::Flash {
+            width,
+            height,
+            fov_deg,
+        } = geometry
+        else {
+            return None;
+        };
+        if width == 0 || height == 0 || frame_period_ns == 0 {
+            return None;
+        }
+        Some(Flash {
+            size: [usize::from(width), usize::from(height)],
+            fov_deg: fov_deg.map(f64::from),
+            rate_hz: rate_hz(frame_period_ns),
             noise: [0.01, 0.05],
             max_range: 3000.0,
             dead_fraction: 0.001,
             drop_fraction: 0.005,
             tilt_deg: 0.0,
-        }
+        })
     }
-}
 
-impl Flash {
     /// Focal lengths (f_x, f_y), pixels.
     pub fn focal(&self) -> [f64; 2] {
         [
@@ -155,4 +215,59 @@ fn mount_with_tilt(axes: Matrix3<f64>, tilt_deg: f64) -> Isometry3<f64> {
         Translation3::identity(),
         UnitQuaternion::from_rotation_matrix(&r),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn bits(v: &[f64]) -> Vec<u64> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    /// The profile-built sensors are bit for bit the ones the simulator had before they were
+    /// built from the profiles (literals), so every simulated scan is unchanged.
+    #[test]
+    fn the_profile_built_sensors_are_the_old_literals_bit_for_bit() {
+        let v = Vlp16::default();
+        let old: Vec<f64> = (0..16).map(|i| -15.0 + 2.0 * i as f64).collect();
+        assert_eq!(bits(&v.elevations_deg), bits(&old));
+        assert_eq!(v.azimuth_step_deg.to_bits(), 0.2f64.to_bits());
+        assert_eq!(v.rate_hz.to_bits(), 10.0f64.to_bits());
+        assert_eq!(v.columns(), 1800);
+        assert_eq!(
+            bits(&[v.range_sigma, v.range_limits[0], v.range_limits[1]]),
+            bits(&[0.03, 0.2, 100.0])
+        );
+        assert_eq!(
+            bits(&[v.dropout, v.incidence_dropout, v.tilt_deg]),
+            bits(&[0.02, 0.5, 0.0])
+        );
+
+        let f = Flash::default();
+        assert_eq!(f.size, [128, 128]);
+        assert_eq!(bits(&f.fov_deg), bits(&[20.0, 20.0]));
+        assert_eq!(f.rate_hz.to_bits(), 2.0f64.to_bits());
+        assert_eq!(bits(&f.noise), bits(&[0.01, 0.05]));
+        assert_eq!(
+            bits(&[f.max_range, f.dead_fraction, f.drop_fraction, f.tilt_deg]),
+            bits(&[3000.0, 0.001, 0.005, 0.0])
+        );
+    }
+
+    #[test]
+    fn a_geometry_of_the_other_kind_or_a_zero_period_is_refused() {
+        let flash = Sensor::FlashLunar;
+        let spinning = Sensor::Vlp16Drone;
+        assert_eq!(
+            Vlp16::from_geometry(flash.geometry(), flash.frame_period_ns()),
+            None
+        );
+        assert_eq!(
+            Flash::from_geometry(spinning.geometry(), spinning.frame_period_ns()),
+            None
+        );
+        assert_eq!(Vlp16::from_geometry(spinning.geometry(), 0), None);
+        assert_eq!(Flash::from_geometry(flash.geometry(), 0), None);
+    }
 }

@@ -17,7 +17,7 @@
 //!   projection configuration that made them).
 
 use super::descent::{frames, Frame};
-use super::scan::{Scan, Sensor};
+use super::scan::{Scan, SimSensor};
 use super::terrain::Terrain;
 use super::trajectory::Trajectory;
 use crate::io::IoError;
@@ -92,7 +92,7 @@ pub struct SequenceSummary {
 /// chosen outputs under `dir`. `progress` is called after each frame.
 pub fn run_sequence(
     terrain: &Terrain,
-    sensor: Sensor,
+    sensor: SimSensor,
     trajectory: &Trajectory,
     seed: u64,
     dir: &Path,

@@ -34,6 +34,14 @@ impl Scenario {
             Scenario::DroneMockup => "drone-mockup",
         }
     }
+
+    /// The sensor profile the scenario flies (its model, engine configuration and geometry).
+    pub fn profile(self) -> lidarpose_core::profile::Sensor {
+        match self {
+            Scenario::LunarDescent => lidarpose_core::profile::Sensor::FlashLunar,
+            Scenario::DroneMockup => lidarpose_core::profile::Sensor::Vlp16Drone,
+        }
+    }
 }
 
 /// A sum of sinusoids `Σ a sin(2π f t + φ)`, for smooth random motion.

@@ -7,7 +7,8 @@
 #![no_std]
 
 use core::panic::PanicInfo;
-use lidarpose_core::refine::{grid::SensorGrid, RefineConfig, Refiner};
+use lidarpose_core::profile::Sensor;
+use lidarpose_core::refine::Refiner;
 use lidarpose_core::{so3, Error, PoseAccumulator, ProjectionConfig, Projector, RelativePose};
 use nalgebra::Matrix3;
 
@@ -70,7 +71,7 @@ fn run(
 ) -> Result<usize, Error> {
     let mut projector = Projector::new(ProjectionConfig::default(), storage)?;
     let mut refiner = Refiner::new(
-        RefineConfig::projective(SensorGrid::flash_128(), 6, 6),
+        Sensor::FlashLunar.refine(),
         refine_storage,
     )?;
     let mut poses = PoseAccumulator::new();

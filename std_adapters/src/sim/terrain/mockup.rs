@@ -1,9 +1,9 @@
 //! The drone scenario's terrain: a 3 × 1.5 m lunar mock-up with 0.1 m of relief (the paper's
 //! CNC-milled surface, §4), lying on a flat lab floor, open or inside the flight
-//! arena ([`ArenaConfig`]). Seeded.
+//! room ([`RoomConfig`]). Seeded.
 
-use super::arena::ArenaConfig;
 use super::craters::CraterField;
+use super::room::RoomConfig;
 use super::roughness::Roughness;
 use super::{Dem, Terrain};
 use crate::sim::raycast::Surface;
@@ -23,9 +23,9 @@ pub struct MockupConfig {
     pub spacing: f64,
     /// Floor side, metres, and its spacing.
     pub floor: [f64; 2],
-    /// The flight arena around it; `None` leaves the mock-up on an open floor (the scene
+    /// The flight room around it; `None` leaves the mock-up on an open floor (the scene
     /// the shipped drone models were trained and measured on).
-    pub arena: Option<ArenaConfig>,
+    pub room: Option<RoomConfig>,
 }
 
 impl Default for MockupConfig {
@@ -37,16 +37,16 @@ impl Default for MockupConfig {
             relief: 0.04,
             spacing: 0.002,
             floor: [24.0, 0.02],
-            arena: None,
+            room: None,
         }
     }
 }
 
 impl MockupConfig {
-    /// The default mock-up inside the default arena.
-    pub fn in_arena() -> Self {
+    /// The default mock-up inside the default flight room.
+    pub fn in_room() -> Self {
         MockupConfig {
-            arena: Some(ArenaConfig::default()),
+            room: Some(RoomConfig::default()),
             ..MockupConfig::default()
         }
     }
@@ -65,8 +65,8 @@ impl MockupConfig {
             hurst: 0.8,
         }
         .apply(&mut floor, rng.random(), |_, _| 1.0);
-        if let Some(arena) = &self.arena {
-            arena.raise(&mut floor, [self.size[0] / 2.0, self.size[1] / 2.0], seed)?;
+        if let Some(room) = &self.room {
+            room.raise(&mut floor, [self.size[0] / 2.0, self.size[1] / 2.0], seed)?;
         }
         let floor = Surface::new(floor);
         // The mock-up level covers the slab and a margin of floor around it, snapped to the

@@ -1,0 +1,264 @@
+//! Sensor profiles: the one place that says, for each supported sensor, which model it flies,
+//! how the engine is configured (projection, refinement, frame period) and what the sensor's
+//! geometry is. Everything else (the C ABI, the simulator, replay, verification, the CLI)
+//! asks the profile; adding a sensor means adding a variant here.
+//!
+//! [`Sensor`] is the C enum `lidarpose_sensor` (`#[repr(u32)]`, the same values). The
+//! simulator's sensors are built from [`Sensor::geometry`], and the refinement's grid from the
+//! same geometry ([`SensorGeometry::grid`]), so the two cannot disagree.
+//!
+//! The settings were chosen on the validation split; why, and what they measure, is in
+//! models/MODEL_CARD.md.
+
+use crate::projection::{Normalization, ProjectionConfig};
+use crate::refine::grid::SensorGrid;
+use crate::refine::RefineConfig;
+
+/// The sensor profile: the sensor, the models trained for it and the engine's configuration.
+#[repr(u32)]
+#[derive(Copy, Clone, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Sensor {
+    /// Flash LiDAR, lunar descent (models/flight.onnx): range-scaled 64 × 64 planes, 2 Hz.
+    FlashLunar = 0,
+    /// Velodyne VLP-16, drone (models/flight_drone.onnx): metric 128 × 32 planes, 10 Hz.
+    Vlp16Drone = 1,
+    /// Velodyne HDL-32E replay (for example KITTI): the drone models and projection, with the
+    /// refinement on the HDL-32E's 32 × 2170 grid, 10 Hz.
+    Hdl32e = 2,
+}
+
+/// A sensor's geometry: what the simulator fires and what the refinement's grid inverts.
+#[derive(Copy, Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum SensorGeometry {
+    /// A flash LiDAR (pinhole, principal point at the image centre), camera optical frame.
+    Flash {
+        /// Columns.
+        width: u16,
+        /// Rows.
+        height: u16,
+        /// Full field of view (x, y), degrees.
+        fov_deg: [f32; 2],
+    },
+    /// A spinning LiDAR with uniformly spaced rings and columns, Velodyne's frame.
+    Spinning {
+        /// Rings (rows).
+        rings: u16,
+        /// Columns per revolution.
+        columns: u16,
+        /// Elevation of ring 0, degrees.
+        first_elevation_deg: f32,
+        /// Elevation step between rings, degrees.
+        elevation_step_deg: f32,
+    },
+}
+
+impl SensorGeometry {
+    /// The refinement's grid of this geometry (focal lengths `(W/2) / tan(fov_x/2)`,
+    /// `(H/2) / tan(fov_y/2)` for a flash LiDAR).
+    pub fn grid(&self) -> SensorGrid {
+        match *self {
+            SensorGeometry::Flash {
+                width,
+                height,
+                fov_deg,
+            } => {
+                let focal =
+                    |side: u16, fov: f32| 0.5 * side as f32 / libm::tanf((0.5 * fov).to_radians());
+                SensorGrid::Pinhole {
+                    width,
+                    height,
+                    focal: [focal(width, fov_deg[0]), focal(height, fov_deg[1])],
+                }
+            }
+            SensorGeometry::Spinning {
+                rings,
+                columns,
+                first_elevation_deg,
+                elevation_step_deg,
+            } => SensorGrid::Spinning {
+                rings,
+                columns,
+                first_elevation_deg,
+                elevation_step_deg,
+            },
+        }
+    }
+}
+
+impl Sensor {
+    /// Every profile, in code order (a function, not an associated constant, so that the C
+    /// header does not carry it).
+    pub const fn all() -> [Sensor; 3] {
+        [Sensor::FlashLunar, Sensor::Vlp16Drone, Sensor::Hdl32e]
+    }
+
+    /// The C value (`lidarpose_sensor`).
+    pub const fn code(self) -> u32 {
+        self as u32
+    }
+
+    /// The profile with this C value, if any.
+    pub fn from_code(code: u32) -> Option<Sensor> {
+        Sensor::all().iter().copied().find(|s| s.code() == code)
+    }
+
+    /// A short name for command lines and reports.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Sensor::FlashLunar => "flash-lunar",
+            Sensor::Vlp16Drone => "vlp16-drone",
+            Sensor::Hdl32e => "hdl32e",
+        }
+    }
+
+    /// The profile named `name` ([`Sensor::name`]), if any.
+    pub fn from_name(name: &str) -> Option<Sensor> {
+        Sensor::all().iter().copied().find(|s| s.name() == name)
+    }
+
+    /// The shipped flight model (CNN-LSTM), a file name under models/.
+    pub const fn model_file(self) -> &'static str {
+        match self {
+            Sensor::FlashLunar => "flight.onnx",
+            Sensor::Vlp16Drone | Sensor::Hdl32e => "flight_drone.onnx",
+        }
+    }
+
+    /// The CNN-only model (the paper's Table 5 comparison), a file name under models/.
+    pub const fn cnn_only_model_file(self) -> &'static str {
+        match self {
+            Sensor::FlashLunar => "cnn_only.onnx",
+            Sensor::Vlp16Drone | Sensor::Hdl32e => "cnn_only_drone.onnx",
+        }
+    }
+
+    /// The sensor's geometry.
+    pub const fn geometry(self) -> SensorGeometry {
+        match self {
+            // The simulator's flash LiDAR: 128 × 128 pixels over 20° × 20°.
+            Sensor::FlashLunar => SensorGeometry::Flash {
+                width: 128,
+                height: 128,
+                fov_deg: [20.0, 20.0],
+            },
+            // 16 rings from −15° in 2° steps, 1800 columns (0.2° at 10 Hz).
+            Sensor::Vlp16Drone => SensorGeometry::Spinning {
+                rings: 16,
+                columns: 1800,
+                first_elevation_deg: -15.0,
+                elevation_step_deg: 2.0,
+            },
+            // 32 rings from −30.67° in 1.333° steps (to +10.67°), 2170 columns (0.166°, its
+            // firing interval at 10 Hz).
+            Sensor::Hdl32e => SensorGeometry::Spinning {
+                rings: 32,
+                columns: 2170,
+                first_elevation_deg: -30.67,
+                elevation_step_deg: 41.34 / 31.0,
+            },
+        }
+    }
+
+    /// The refinement's grid ([`SensorGeometry::grid`] of [`Sensor::geometry`]).
+    pub fn grid(self) -> SensorGrid {
+        self.geometry().grid()
+    }
+
+    /// The nominal frame period, ns.
+    pub const fn frame_period_ns(self) -> u64 {
+        match self {
+            Sensor::FlashLunar => 500_000_000,
+            Sensor::Vlp16Drone | Sensor::Hdl32e => 100_000_000,
+        }
+    }
+
+    /// The projection the profile's models were trained with (their metadata must match).
+    ///
+    /// * Flash, lunar: range-scaled square 64 × 64 planes around range 1 along the boresight
+    ///   (optical z), q_f = 180 so that the ±10° field of view fills both axes of the
+    ///   boresight plane, depth continuous, scale hysteresis 5 %.
+    /// * VLP-16 and HDL-32E: metric at q_f = 20 on the paper's 128 × 32 planes, the window
+    ///   over the ground below (Velodyne x points down in the drone mount), depth continuous
+    ///   (the frame-to-frame descent is under one 5 cm cell).
+    pub fn projection(self) -> ProjectionConfig {
+        match self {
+            Sensor::FlashLunar => ProjectionConfig {
+                plane_h: 64,
+                plane_w: 64,
+                depth_cells: 64,
+                q_f: 180.0,
+                centre: [0.0, 0.0, 1.0],
+                normalization: Normalization::RangeScaled { hysteresis: 0.05 },
+                quantize_depth: false,
+                ..ProjectionConfig::default()
+            },
+            Sensor::Vlp16Drone | Sensor::Hdl32e => ProjectionConfig {
+                centre: [1.4, 0.0, 0.0],
+                quantize_depth: false,
+                ..ProjectionConfig::default()
+            },
+        }
+    }
+
+    /// The shipped refinement: Gauss–Newton iterations and the stride over the grid cells.
+    pub const fn refine_iterations_stride(self) -> (u8, u16) {
+        match self {
+            Sensor::FlashLunar | Sensor::Vlp16Drone => (6, 6),
+            Sensor::Hdl32e => (16, 2),
+        }
+    }
+
+    /// The shipped refinement on the profile's grid ([`Sensor::refine_iterations_stride`]).
+    pub fn refine(self) -> RefineConfig {
+        let (iterations, stride) = self.refine_iterations_stride();
+        RefineConfig::projective(self.grid(), iterations, stride)
+    }
+
+    /// The engine's configuration: projection, frame period and refinement as shipped.
+    #[cfg(feature = "tract")]
+    pub fn engine_config(self) -> crate::engine::EngineConfig {
+        crate::engine::EngineConfig {
+            frame_period_ns: self.frame_period_ns(),
+            refine: self.refine(),
+            ..crate::engine::EngineConfig::new(self.projection())
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn codes_round_trip_and_names_are_unique() {
+        for (i, s) in Sensor::all().iter().enumerate() {
+            assert_eq!(s.code() as usize, i);
+            assert_eq!(Sensor::from_code(s.code()), Some(*s));
+            assert_eq!(Sensor::from_name(s.name()), Some(*s));
+        }
+        assert_eq!(Sensor::from_code(Sensor::all().len() as u32), None);
+        assert_eq!(Sensor::from_name("kinect"), None);
+    }
+
+    #[test]
+    fn every_profile_is_valid() {
+        for s in Sensor::all() {
+            assert!(s.projection().validate().is_ok(), "{s:?}");
+            assert!(s.grid().is_valid(), "{s:?}");
+            assert!(s.refine().validate().is_ok(), "{s:?}");
+            assert!(s.frame_period_ns() > 0);
+        }
+    }
+
+    #[test]
+    fn flash_focal_is_half_width_over_tan_half_fov() {
+        let focal = match Sensor::FlashLunar.grid() {
+            SensorGrid::Pinhole { focal, .. } => Some(focal),
+            SensorGrid::Spinning { .. } => None,
+        };
+        let want = 64.0 / libm::tanf(10.0f32.to_radians());
+        assert_eq!(focal, Some([want, want]));
+    }
+}

@@ -1,0 +1,101 @@
+//! Command-line pieces the subcommands share: the scenario and split arguments, the
+//! refinement overrides and the progress bar.
+
+use clap::{Args, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+use lidarpose_core::refine::{RefineConfig, Refinement};
+use lidarpose_std::sim::dataset::Split;
+use lidarpose_std::sim::Scenario;
+use lidarpose_verify::run::{shipped_rows, RowKind, RowSpec};
+
+/// A scenario on the command line.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ScenarioArg {
+    /// Powered lunar descent with the flash LiDAR.
+    LunarDescent,
+    /// Drone over the lunar mock-up with the VLP-16.
+    DroneMockup,
+}
+
+impl From<ScenarioArg> for Scenario {
+    fn from(s: ScenarioArg) -> Self {
+        match s {
+            ScenarioArg::LunarDescent => Scenario::LunarDescent,
+            ScenarioArg::DroneMockup => Scenario::DroneMockup,
+        }
+    }
+}
+
+/// A dataset split on the command line.
+#[derive(Copy, Clone, ValueEnum)]
+pub enum SplitArg {
+    /// Terrains never seen in training nor used for choices.
+    Test,
+    /// The validation split.
+    Val,
+}
+
+impl From<SplitArg> for Split {
+    fn from(s: SplitArg) -> Self {
+        match s {
+            SplitArg::Test => Split::Test,
+            SplitArg::Val => Split::Val,
+        }
+    }
+}
+
+/// Overrides of the shipped refinement settings (for choosing them on the validation split).
+#[derive(Args, Clone, Copy)]
+pub struct RefineArgs {
+    /// Gauss–Newton iterations.
+    #[arg(long)]
+    refine_iterations: Option<u8>,
+    /// Subsampling stride over the grid cells.
+    #[arg(long)]
+    refine_stride: Option<u16>,
+    /// Huber's k, cell footprints.
+    #[arg(long)]
+    refine_huber: Option<f32>,
+    /// Match gate, cell footprints.
+    #[arg(long)]
+    refine_max_distance: Option<f32>,
+}
+
+impl RefineArgs {
+    /// `r` with the overrides applied.
+    fn patch(&self, mut r: RefineConfig) -> RefineConfig {
+        if let Refinement::Projective { iterations, stride } = &mut r.mode {
+            *iterations = self.refine_iterations.unwrap_or(*iterations);
+            *stride = self.refine_stride.unwrap_or(*stride);
+        }
+        r.huber = self.refine_huber.unwrap_or(r.huber);
+        r.max_distance = self.refine_max_distance.unwrap_or(r.max_distance);
+        r
+    }
+
+    /// The scenario's rows with the overrides applied.
+    pub fn rows(&self, sc: Scenario) -> Vec<RowSpec> {
+        shipped_rows(sc)
+            .into_iter()
+            .map(|mut row| {
+                row.kind = match row.kind {
+                    RowKind::Network(r) => RowKind::Network(r.map(|r| self.patch(r))),
+                    RowKind::Geometric(r) => RowKind::Geometric(self.patch(r)),
+                };
+                row
+            })
+            .collect()
+    }
+}
+
+/// A progress bar of `len` steps named `what` (indicatif draws it only on a terminal).
+pub fn progress_bar(len: u64, what: &str) -> ProgressBar {
+    let bar = ProgressBar::new(len);
+    let style = ProgressStyle::with_template(&format!(
+        "{what} {{bar:40}} {{pos}}/{{len}} [{{elapsed_precise}} < {{eta}}]"
+    ));
+    if let Ok(style) = style {
+        bar.set_style(style);
+    }
+    bar
+}

@@ -1,0 +1,57 @@
+//! `lidarpose-verify campaign`: a Monte Carlo of descents on terrains no dataset used.
+
+use crate::args::{progress_bar, RefineArgs, ScenarioArg};
+use crate::{setup, write_json, Failure};
+use clap::Args;
+use lidarpose_std::sim::Scenario;
+use lidarpose_verify::report;
+use std::path::{Path, PathBuf};
+
+/// Options of `campaign`.
+#[derive(Args)]
+pub struct CampaignArgs {
+    /// Scenario.
+    #[arg(long, value_enum)]
+    scenario: ScenarioArg,
+    /// Runs.
+    #[arg(long, default_value_t = 100)]
+    runs: u64,
+    /// Seed: run i flies terrain 1,000,000 + seed + i.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Output folder: campaign_<scenario>_<seed>.json and .md.
+    #[arg(long, default_value = "out/campaign")]
+    out: PathBuf,
+    #[command(flatten)]
+    refine: RefineArgs,
+}
+
+/// Runs `campaign`.
+pub fn run(models: &Path, args: CampaignArgs) -> Result<(), Failure> {
+    let CampaignArgs {
+        scenario,
+        runs,
+        seed,
+        out,
+        refine,
+    } = args;
+    let sc: Scenario = scenario.into();
+    let progress = progress_bar(runs, &format!("{} campaign", sc.name()));
+    let c = report::campaign(models, sc, &refine.rows(sc), seed, runs, &|| {
+        progress.inc(1)
+    })
+    .map_err(setup)?;
+    progress.finish_and_clear();
+    let md = report::campaign_markdown(&c);
+    println!("{md}");
+    let stem = out.join(format!("campaign_{}_{seed}", sc.name()));
+    report::write_text(&stem.with_extension("md"), &md).map_err(setup)?;
+    write_json(&stem.with_extension("json"), &c)?;
+    if c.requirements.iter().all(|r| r.pass) {
+        Ok(())
+    } else {
+        Err(Failure::Check(
+            "campaign: a requirement fails (see the table)".into(),
+        ))
+    }
+}

@@ -1,0 +1,79 @@
+//! `lidarpose-verify report`: the paper's Tables 5–7 on a split, Markdown, JSON and PNG.
+
+use crate::args::{progress_bar, RefineArgs, ScenarioArg, SplitArg};
+use crate::{setup, write_json, Failure};
+use clap::Args;
+use lidarpose_std::sim::dataset::Split;
+use lidarpose_std::sim::Scenario;
+use lidarpose_verify::report;
+use lidarpose_verify::run::split_descents;
+use std::path::{Path, PathBuf};
+
+/// Options of `report`.
+#[derive(Args)]
+pub struct ReportArgs {
+    /// Output folder.
+    #[arg(long, default_value = "out/report")]
+    out: PathBuf,
+    /// Scenarios (default: both).
+    #[arg(long, value_enum)]
+    scenario: Vec<ScenarioArg>,
+    /// The split: test (what is reported) or val (for choosing settings).
+    #[arg(long, value_enum, default_value = "test")]
+    split: SplitArg,
+    #[command(flatten)]
+    refine: RefineArgs,
+}
+
+/// The CPU model and the worker threads, for the report's header.
+fn machine() -> String {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines().find_map(|l| {
+                l.strip_prefix("model name")
+                    .map(|v| v.trim_start_matches([' ', '\t', ':']).to_string())
+            })
+        })
+        .unwrap_or_else(|| "an unknown CPU".into());
+    format!("{} ({} threads)", cpu, rayon::current_num_threads())
+}
+
+/// Runs `report`.
+pub fn run(models: &Path, args: ReportArgs) -> Result<(), Failure> {
+    let ReportArgs {
+        out,
+        scenario,
+        split,
+        refine,
+    } = args;
+    let scenarios: Vec<Scenario> = if scenario.is_empty() {
+        vec![Scenario::LunarDescent, Scenario::DroneMockup]
+    } else {
+        scenario.into_iter().map(Into::into).collect()
+    };
+    let split: Split = split.into();
+    std::fs::create_dir_all(&out).map_err(|e| setup(format!("{}: {e}", out.display())))?;
+    let mut reports = Vec::new();
+    for sc in scenarios {
+        let n = split_descents(sc, split).len();
+        let progress = progress_bar(n as u64, &format!("{} {} split", sc.name(), split.name()));
+        let r = report::scenario_report(models, sc, &refine.rows(sc), split, &out, &|| {
+            progress.inc(1)
+        })
+        .map_err(setup)?;
+        progress.finish_and_clear();
+        reports.push(r);
+    }
+    let command: Vec<String> = std::env::args().skip(1).collect();
+    let md = report::markdown(
+        &reports,
+        &format!("lidarpose-verify {}", command.join(" ")),
+        &machine(),
+    );
+    let path = out.join("report.md");
+    report::write_text(&path, &md).map_err(setup)?;
+    println!("{md}");
+    println!("wrote {}", path.display());
+    write_json(&out.join("report.json"), &reports)
+}
