@@ -1,29 +1,11 @@
 //! What the subcommands share: the scenario argument, the projection overrides, the `--room`
 //! check, the progress bar and where the shipped models are.
 
-use clap::{Args, ValueEnum};
+use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use lidarpose_core::{Normalization, ProjectionConfig};
 use lidarpose_std::sim::Scenario;
 use std::path::PathBuf;
-
-/// A scenario on the command line.
-#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
-pub enum ScenarioArg {
-    /// Powered lunar descent with the flash LiDAR.
-    LunarDescent,
-    /// Drone over the lunar mock-up with the VLP-16.
-    DroneMockup,
-}
-
-impl From<ScenarioArg> for Scenario {
-    fn from(s: ScenarioArg) -> Self {
-        match s {
-            ScenarioArg::LunarDescent => Scenario::LunarDescent,
-            ScenarioArg::DroneMockup => Scenario::DroneMockup,
-        }
-    }
-}
 
 /// A progress bar of `len` steps named `what` (indicatif draws it only on a terminal).
 pub fn bar(len: u64, what: &str) -> ProgressBar {

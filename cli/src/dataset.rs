@@ -1,6 +1,6 @@
 //! `lidarpose dataset`: the training dataset, split by terrain seed, in parallel.
 
-use crate::common::{bar, check_room, ProjectionArgs, ScenarioArg};
+use crate::common::{bar, check_room, ProjectionArgs};
 use clap::Args;
 use lidarpose_core::ProjectionConfig;
 use lidarpose_std::sim::dataset::{self, DatasetConfig};
@@ -18,9 +18,9 @@ pub struct DatasetArgs {
     #[arg(long, default_value_t = 120)]
     trajectories: usize,
     /// Only this scenario's sequences (`lunar-descent` or `drone-mockup`), the same ones the
-    /// full dataset holds.
-    #[arg(long, value_enum)]
-    scenario: Option<ScenarioArg>,
+    /// full dataset holds: `lunar-descent` or `drone-mockup`.
+    #[arg(long)]
+    scenario: Option<Scenario>,
     /// Trajectories per terrain.
     #[arg(long, default_value_t = 3)]
     per_terrain: usize,
@@ -52,12 +52,12 @@ pub fn make_dataset(args: DatasetArgs) -> Result<(), String> {
             .build_global()
             .map_err(|e| e.to_string())?;
     }
-    check_room(args.room, args.scenario.map(Scenario::from), false)?;
+    check_room(args.room, args.scenario, false)?;
     let cfg = DatasetConfig {
         trajectories: args.trajectories,
         per_terrain: args.per_terrain,
         seed: args.seed,
-        only: args.scenario.map(Scenario::from),
+        only: args.scenario,
         room: args.room,
         ..DatasetConfig::default()
     };

@@ -1,7 +1,7 @@
 //! `lidarpose simulate`: one simulated sequence (KITTI folder, TUM poses, MCAP, and
 //! optionally the training tensors and pictures).
 
-use crate::common::{bar, check_room, ProjectionArgs, ScenarioArg};
+use crate::common::{bar, check_room, ProjectionArgs};
 use clap::Args;
 use lidarpose_std::sim::scenario::{default_sensor, flight, terrain_in};
 use lidarpose_std::sim::sequence::{run_sequence, SequenceOutputs};
@@ -12,9 +12,9 @@ use std::path::PathBuf;
 /// Options of `lidarpose simulate`.
 #[derive(Args)]
 pub struct SimulateArgs {
-    /// Scenario.
-    #[arg(long, value_enum, default_value = "lunar-descent")]
-    scenario: ScenarioArg,
+    /// Scenario: `lunar-descent` or `drone-mockup`.
+    #[arg(long, default_value = "lunar-descent")]
+    scenario: Scenario,
     /// Terrain seed.
     #[arg(long, default_value_t = 1)]
     terrain_seed: u64,
@@ -68,7 +68,7 @@ fn real_terrain(path: &std::path::Path, mpp: f64, vscale: f64) -> Result<Terrain
 
 /// Runs `lidarpose simulate`.
 pub fn simulate(args: SimulateArgs) -> Result<(), String> {
-    let scenario: Scenario = args.scenario.into();
+    let scenario = args.scenario;
     let projection = args.projection.apply(scenario.profile().projection());
     projection
         .validate()

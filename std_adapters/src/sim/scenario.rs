@@ -29,6 +29,19 @@ pub fn scenario_named(name: &str) -> Option<Scenario> {
     SCENARIOS.into_iter().find(|s| s.name() == name)
 }
 
+/// A scenario from its name ([`Scenario::name`]), as command lines take it; the error names
+/// the scenarios there are.
+impl std::str::FromStr for Scenario {
+    type Err = String;
+
+    fn from_str(name: &str) -> Result<Scenario, String> {
+        scenario_named(name).ok_or_else(|| {
+            let names: Vec<&str> = SCENARIOS.iter().map(|s| s.name()).collect();
+            format!("unknown scenario '{name}' (one of: {})", names.join(", "))
+        })
+    }
+}
+
 /// The simulated sensor each scenario flies (its default mount and noise).
 pub fn default_sensor(scenario: Scenario) -> SimSensor {
     match scenario {
@@ -59,5 +72,19 @@ pub fn flight(scenario: Scenario, seed: u64, terrain: &Terrain) -> Trajectory {
     match scenario {
         Scenario::LunarDescent => trajectory.over_ground(terrain.height(0.0, 0.0).unwrap_or(0.0)),
         Scenario::DroneMockup => trajectory,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scenario_names_parse_back_and_unknown_ones_are_named() {
+        for s in SCENARIOS {
+            assert_eq!(s.name().parse::<Scenario>(), Ok(s));
+        }
+        let err = "moon".parse::<Scenario>().unwrap_err();
+        assert!(err.contains("'moon'") && err.contains("drone-mockup"), "{err}");
     }
 }

@@ -8,24 +8,6 @@ use lidarpose_std::sim::dataset::Split;
 use lidarpose_std::sim::Scenario;
 use lidarpose_verify::run::{shipped_rows, RowKind, RowSpec};
 
-/// A scenario on the command line.
-#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
-pub enum ScenarioArg {
-    /// Powered lunar descent with the flash LiDAR.
-    LunarDescent,
-    /// Drone over the lunar mock-up with the VLP-16.
-    DroneMockup,
-}
-
-impl From<ScenarioArg> for Scenario {
-    fn from(s: ScenarioArg) -> Self {
-        match s {
-            ScenarioArg::LunarDescent => Scenario::LunarDescent,
-            ScenarioArg::DroneMockup => Scenario::DroneMockup,
-        }
-    }
-}
-
 /// A dataset split on the command line.
 #[derive(Copy, Clone, ValueEnum)]
 pub enum SplitArg {

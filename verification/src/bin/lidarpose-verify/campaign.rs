@@ -1,6 +1,6 @@
 //! `lidarpose-verify campaign`: a Monte Carlo of descents on terrains no dataset used.
 
-use crate::args::{progress_bar, RefineArgs, ScenarioArg};
+use crate::args::{progress_bar, RefineArgs};
 use crate::{setup, write_json, Failure};
 use clap::Args;
 use lidarpose_std::sim::Scenario;
@@ -10,9 +10,9 @@ use std::path::{Path, PathBuf};
 /// Options of `campaign`.
 #[derive(Args)]
 pub struct CampaignArgs {
-    /// Scenario.
-    #[arg(long, value_enum)]
-    scenario: ScenarioArg,
+    /// Scenario: `lunar-descent` or `drone-mockup`.
+    #[arg(long)]
+    scenario: Scenario,
     /// Runs.
     #[arg(long, default_value_t = 100)]
     runs: u64,
@@ -35,7 +35,7 @@ pub fn run(models: &Path, args: CampaignArgs) -> Result<(), Failure> {
         out,
         refine,
     } = args;
-    let sc: Scenario = scenario.into();
+    let sc = scenario;
     let progress = progress_bar(runs, &format!("{} campaign", sc.name()));
     let c = report::campaign(models, sc, &refine.rows(sc), seed, runs, &|| {
         progress.inc(1)

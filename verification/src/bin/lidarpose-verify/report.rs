@@ -1,9 +1,10 @@
 //! `lidarpose-verify report`: the paper's Tables 5–7 on a split, Markdown, JSON and PNG.
 
-use crate::args::{progress_bar, RefineArgs, ScenarioArg, SplitArg};
+use crate::args::{progress_bar, RefineArgs, SplitArg};
 use crate::{setup, write_json, Failure};
 use clap::Args;
 use lidarpose_std::sim::dataset::Split;
+use lidarpose_std::sim::scenario::SCENARIOS;
 use lidarpose_std::sim::Scenario;
 use lidarpose_verify::report;
 use lidarpose_verify::run::split_descents;
@@ -15,9 +16,9 @@ pub struct ReportArgs {
     /// Output folder.
     #[arg(long, default_value = "out/report")]
     out: PathBuf,
-    /// Scenarios (default: both).
-    #[arg(long, value_enum)]
-    scenario: Vec<ScenarioArg>,
+    /// Scenarios (default: both): `lunar-descent` or `drone-mockup`.
+    #[arg(long)]
+    scenario: Vec<Scenario>,
     /// The split: test (what is reported) or val (for choosing settings).
     #[arg(long, value_enum, default_value = "test")]
     split: SplitArg,
@@ -48,9 +49,9 @@ pub fn run(models: &Path, args: ReportArgs) -> Result<(), Failure> {
         refine,
     } = args;
     let scenarios: Vec<Scenario> = if scenario.is_empty() {
-        vec![Scenario::LunarDescent, Scenario::DroneMockup]
+        SCENARIOS.to_vec()
     } else {
-        scenario.into_iter().map(Into::into).collect()
+        scenario
     };
     let split: Split = split.into();
     std::fs::create_dir_all(&out).map_err(|e| setup(format!("{}: {e}", out.display())))?;

@@ -1,7 +1,6 @@
 //! `lidarpose-verify timing`: per-frame latency by stage against a budget, or instruction
 //! counts under callgrind (the hidden `timing-child` runs the frames there).
 
-use crate::args::ScenarioArg;
 use crate::{setup, write_json, Failure};
 use clap::Args;
 use lidarpose_core::refine::RefineConfig;
@@ -20,9 +19,10 @@ pub struct TimingArgs {
     /// Wall-time budget per frame, ms (every frame must fit).
     #[arg(long, default_value_t = 100.0)]
     budget_ms: f64,
-    /// Scenario (its first test-split descent supplies the scans).
-    #[arg(long, value_enum, default_value = "lunar-descent")]
-    scenario: ScenarioArg,
+    /// Scenario, `lunar-descent` or `drone-mockup` (its first test-split descent supplies the
+    /// scans).
+    #[arg(long, default_value = "lunar-descent")]
+    scenario: Scenario,
     /// Model file (default: the scenario's CNN-LSTM flight model).
     #[arg(long)]
     model: Option<PathBuf>,
@@ -49,8 +49,8 @@ pub struct ChildArgs {
     scans: PathBuf,
     #[arg(long)]
     model: PathBuf,
-    #[arg(long, value_enum)]
-    scenario: ScenarioArg,
+    #[arg(long)]
+    scenario: Scenario,
 }
 
 /// The engine configuration of a scenario's sensor profile, refinement on (shipped) or off.
@@ -107,7 +107,7 @@ fn scans(sc: Scenario, frames: usize) -> Result<Vec<Vec<[f32; 3]>>, Failure> {
 
 /// Runs `timing`.
 pub fn run(models: &Path, args: TimingArgs) -> Result<(), Failure> {
-    let sc: Scenario = args.scenario.into();
+    let sc = args.scenario;
     let model = args
         .model
         .clone()
@@ -134,16 +134,26 @@ fn wall(
     let budget_ms = args.budget_ms;
     let r = timing::wall_report(&steps, budget_ms);
     print_wall(model, &r);
+    let largest = r.total.max;
+    verdict(args, &r, r.pass, || {
+        format!("timing: a frame took {largest:.3} ms, over the {budget_ms} ms budget")
+    })
+}
+
+/// Writes `report` to `--json` when asked, then passes or fails with `failure`'s text.
+fn verdict(
+    args: &TimingArgs,
+    report: &impl serde::Serialize,
+    pass: bool,
+    failure: impl FnOnce() -> String,
+) -> Result<(), Failure> {
     if let Some(path) = &args.json {
-        write_json(path, &r)?;
+        write_json(path, report)?;
     }
-    if r.pass {
+    if pass {
         Ok(())
     } else {
-        Err(Failure::Check(format!(
-            "timing: a frame took {:.3} ms, over the {budget_ms} ms budget",
-            r.total.max
-        )))
+        Err(Failure::Check(failure()))
     }
 }
 
@@ -209,17 +219,10 @@ fn instructions(
     let _ = std::fs::remove_dir_all(&dir);
     let r = r.map_err(setup)?;
     print_instructions(model, &r, budget);
-    if let Some(path) = &args.json {
-        write_json(path, &r)?;
-    }
-    if r.pass {
-        Ok(())
-    } else {
-        Err(Failure::Check(format!(
-            "timing: {} instructions exceed the budget {budget}",
-            r.max
-        )))
-    }
+    let max = r.max;
+    verdict(args, &r, r.pass, || {
+        format!("timing: {max} instructions exceed the budget {budget}")
+    })
 }
 
 fn print_instructions(model: &Path, r: &InstructionReport, budget: u64) {
@@ -243,7 +246,7 @@ fn print_instructions(model: &Path, r: &InstructionReport, budget: u64) {
 /// Runs `timing-child`: the scans through the engine, one `measured_frame` per scan.
 pub fn child(args: ChildArgs) -> Result<(), Failure> {
     let scans = timing::read_scans(&args.scans).map_err(setup)?;
-    let mut engine = Engine::from_path(&args.model, config(args.scenario.into(), args.no_refine))
+    let mut engine = Engine::from_path(&args.model, config(args.scenario, args.no_refine))
         .map_err(|e| setup(format!("{}: {e}", args.model.display())))?;
     let period = engine.config().frame_period_ns;
     timing::run_frames(&mut engine, &scans, period).map_err(setup)?;
