@@ -92,6 +92,12 @@
 // [`HEALTH_DISAGREEMENT_DEG`].
 #define LIDARPOSE_HEALTH_PRIOR_DISAGREES (1 << 9)
 
+// The refinement is on but could not run on this pair: no valid point on the sensor grid
+// (for example an extrinsic or a grid that does not describe the scan), too few inliers, or
+// singular normal equations (`refine_status` says which). The network's pose stands,
+// unverified. (Degenerate geometry has its own flag, [`HEALTH_DEGENERATE`].)
+#define LIDARPOSE_HEALTH_REFINE_FAILED (1 << 10)
+
 // Rotation disagreement limit, degrees (about 5× the network's per-frame error).
 #define LIDARPOSE_HEALTH_DISAGREEMENT_DEG 1.0
 
@@ -109,7 +115,7 @@
 #define LIDARPOSE_HEALTH_MIN_USED_FRACTION 0.25
 
 // Flags that mean "do not trust this estimate without another source".
-#define LIDARPOSE_HEALTH_UNTRUSTED (((((LIDARPOSE_HEALTH_FRAME_GAP | LIDARPOSE_HEALTH_ROTATION_RESIDUAL) | LIDARPOSE_HEALTH_FEW_POINTS) | LIDARPOSE_HEALTH_DEGENERATE) | LIDARPOSE_HEALTH_NETWORK_DISAGREES) | LIDARPOSE_HEALTH_PRIOR_DISAGREES)
+#define LIDARPOSE_HEALTH_UNTRUSTED ((((((LIDARPOSE_HEALTH_FRAME_GAP | LIDARPOSE_HEALTH_ROTATION_RESIDUAL) | LIDARPOSE_HEALTH_FEW_POINTS) | LIDARPOSE_HEALTH_DEGENERATE) | LIDARPOSE_HEALTH_NETWORK_DISAGREES) | LIDARPOSE_HEALTH_PRIOR_DISAGREES) | LIDARPOSE_HEALTH_REFINE_FAILED)
 
 // Status of every call. The numbers are the core's `Error` codes; 0 is success. A code is
 // never reused for another meaning.

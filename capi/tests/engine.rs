@@ -4,12 +4,14 @@
 
 extern crate lidarpose;
 
-use lidarpose_core::health::{HEALTH_ARENA_OFF, HEALTH_FRAME_GAP, HEALTH_RESET};
+use lidarpose_core::health::{
+    HEALTH_ARENA_OFF, HEALTH_FRAME_GAP, HEALTH_REFINED, HEALTH_REFINE_FAILED, HEALTH_RESET,
+};
 use lidarpose_core::profile::Sensor;
 use lidarpose_core::refine::RefineConfig;
 use lidarpose_core::{Engine, EngineConfig, Error, Normalization, ProjectionConfig};
 use lidarpose_std::sim::{Descent, Scenario};
-use nalgebra::{Rotation3, Vector3};
+use nalgebra::{Matrix3, Rotation3, Vector3};
 use std::path::PathBuf;
 use std::sync::OnceLock;
 
@@ -188,8 +190,8 @@ fn reset_starts_a_new_sequence_and_a_gap_is_flagged() {
 
 #[test]
 fn the_extrinsic_is_applied_to_the_points_and_undone_on_the_output() {
-    // The network's side of the extrinsic; the refinement is off, since its sensor grid
-    // describes the input's native frame and these inputs are rotated out of it.
+    // The network's side of the extrinsic alone (refinement off); the refinement's side is
+    // the next test's.
     let plain_cfg = EngineConfig {
         refine: RefineConfig::off(Sensor::FlashLunar.grid()),
         ..Sensor::FlashLunar.engine_config()
@@ -223,6 +225,99 @@ fn the_extrinsic_is_applied_to_the_points_and_undone_on_the_output() {
             "rotation {dr}, translation {dt} (of {scale})"
         );
         assert!((a.raw[9] - b.raw[9]).abs() <= 1e-2 * a.raw[9].abs().max(1e-3));
+    }
+}
+
+/// `p` carried out of the model's frame into a sensor frame that E maps onto it: `Eᵀ p`.
+fn unmounted(e: &Rotation3<f32>, scan: &[[f32; 3]]) -> Vec<[f32; 3]> {
+    scan.iter()
+        .map(|p| {
+            let v = e.inverse() * Vector3::new(p[0], p[1], p[2]);
+            [v.x, v.y, v.z]
+        })
+        .collect()
+}
+
+#[test]
+fn the_refinement_runs_through_any_extrinsic_as_without_one() {
+    // A sensor that delivers x along the boresight, y left, z up (E takes it to the optical
+    // frame: x right = −y, y down = −z, z boresight = x), an arbitrary 70° rotation, and a
+    // roll of 30° about the boresight. With the shipped refinement on, each must refine every
+    // pair as the unrotated input does and give its pose, carried through E.
+    let x_boresight = Rotation3::from_matrix_unchecked(Matrix3::new(
+        0.0, -1.0, 0.0, //
+        0.0, 0.0, -1.0, //
+        1.0, 0.0, 0.0,
+    ));
+    let axis = nalgebra::Unit::new_normalize(Vector3::new(1.0, 2.0, 3.0));
+    let arbitrary = Rotation3::from_axis_angle(&axis, 70f32.to_radians());
+    let roll = Rotation3::from_axis_angle(&Vector3::z_axis(), 30f32.to_radians());
+    let shipped = Sensor::FlashLunar.engine_config();
+    let mut plain = Engine::from_path(model("flight.onnx"), shipped).unwrap();
+    let reference: Vec<_> = scans()
+        .iter()
+        .map(|(t, p)| plain.step(p, *t).unwrap())
+        .collect();
+    assert!(reference[1..].iter().all(|a| a.health.has(HEALTH_REFINED)));
+    for (name, e) in [
+        ("x-boresight", x_boresight),
+        ("70°", arbitrary),
+        ("roll", roll),
+    ] {
+        let cfg = EngineConfig {
+            extrinsic: Some(e),
+            ..shipped
+        };
+        let mut mounted = Engine::from_path(model("flight.onnx"), cfg).unwrap();
+        for ((t, scan), a) in scans().iter().zip(&reference) {
+            let b = mounted.step(&unmounted(&e, scan), *t).unwrap();
+            assert_eq!(b.health.refine_status, a.health.refine_status, "{name}");
+            assert_eq!(
+                b.health.has(HEALTH_REFINED),
+                a.health.has(HEALTH_REFINED),
+                "{name}"
+            );
+            let want_r = e.inverse() * a.relative.rotation * e;
+            let want_t = e.inverse() * a.relative.translation;
+            let dr = (want_r.matrix() - b.relative.rotation.matrix()).amax();
+            let dt = (want_t - b.relative.translation).norm();
+            let tol_t = 1e-3 * a.relative.translation.norm() + 1e-3;
+            assert!(
+                dr < 1e-4 && dt < tol_t,
+                "{name}: rotation {dr}, translation {dt} m"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_refinement_that_cannot_run_is_flagged_untrusted() {
+    // A grid that does not describe the scan: the VLP-16's rings for the flash LiDAR's
+    // points, which look down its spin axis (elevations near 90°, beyond its ±15°): no
+    // valid point on the grid, every pair.
+    let cfg = EngineConfig {
+        refine: RefineConfig {
+            sensor: Sensor::Vlp16Drone.grid(),
+            ..Sensor::FlashLunar.refine()
+        },
+        ..Sensor::FlashLunar.engine_config()
+    };
+    let mut engine = Engine::from_path(model("flight.onnx"), cfg).unwrap();
+    let estimates: Vec<_> = scans()[..5]
+        .iter()
+        .map(|(t, p)| engine.step(p, *t).unwrap())
+        .collect();
+    assert!(
+        !estimates[0].health.has(HEALTH_REFINE_FAILED),
+        "a reset frame has no pair"
+    );
+    for e in &estimates[1..] {
+        assert_ne!(e.health.refine_status, 0);
+        assert!(
+            e.health.has(HEALTH_REFINE_FAILED) && !e.health.trusted(),
+            "{:?}",
+            e.health
+        );
     }
 }
 

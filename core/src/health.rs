@@ -49,6 +49,11 @@ pub const HEALTH_NETWORK_DISAGREES: u32 = 1 << 8;
 /// The final rotation differs from the caller's rotation prior by more than
 /// [`HEALTH_DISAGREEMENT_DEG`].
 pub const HEALTH_PRIOR_DISAGREES: u32 = 1 << 9;
+/// The refinement is on but could not run on this pair: no valid point on the sensor grid
+/// (for example an extrinsic or a grid that does not describe the scan), too few inliers, or
+/// singular normal equations (`refine_status` says which). The network's pose stands,
+/// unverified. (Degenerate geometry has its own flag, [`HEALTH_DEGENERATE`].)
+pub const HEALTH_REFINE_FAILED: u32 = 1 << 10;
 
 /// Rotation disagreement limit, degrees (about 5× the network's per-frame error).
 pub const HEALTH_DISAGREEMENT_DEG: f32 = 1.0;
@@ -69,7 +74,8 @@ pub const HEALTH_UNTRUSTED: u32 = HEALTH_FRAME_GAP
     | HEALTH_FEW_POINTS
     | HEALTH_DEGENERATE
     | HEALTH_NETWORK_DISAGREES
-    | HEALTH_PRIOR_DISAGREES;
+    | HEALTH_PRIOR_DISAGREES
+    | HEALTH_REFINE_FAILED;
 
 /// The health of one estimate. Plain data, `repr(C)`.
 #[derive(Copy, Clone, Debug, Default, PartialEq)]
@@ -161,16 +167,19 @@ impl Health {
     }
 
     /// The refine stage: the refinement `r` of the network's pose `network` (both in the
-    /// sensor frame). Flags: [`HEALTH_REFINED`] when it was applied, [`HEALTH_DEGENERATE`]
-    /// when the geometry was, and [`HEALTH_NETWORK_DISAGREES`] when an applied refinement
-    /// moved the pose by more than the disagreement limits.
+    /// same frame). Flags: [`HEALTH_REFINED`] when it was applied, [`HEALTH_DEGENERATE`]
+    /// when the geometry was, [`HEALTH_REFINE_FAILED`] when it could not run for another
+    /// reason, and [`HEALTH_NETWORK_DISAGREES`] when an applied refinement moved the pose by
+    /// more than the disagreement limits.
     pub fn record_refinement(&mut self, network: &RelativePose, r: &Refined) {
         self.refine_residual_m = r.residual_m;
         self.refine_inlier_fraction = r.inlier_fraction;
         self.refine_min_eigenvalue = r.min_eigenvalue;
         self.refine_status = r.fallback.map_or(0, |f| f as u32 + 1);
-        if r.fallback == Some(Fallback::Degenerate) {
-            self.flags |= HEALTH_DEGENERATE;
+        match r.fallback {
+            None => {}
+            Some(Fallback::Degenerate) => self.flags |= HEALTH_DEGENERATE,
+            Some(_) => self.flags |= HEALTH_REFINE_FAILED,
         }
         if !r.applied() {
             return;

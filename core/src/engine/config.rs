@@ -51,8 +51,8 @@ pub struct EngineConfig {
     pub max_frame_gap: f32,
     /// Bytes of the frame arena reserved at init (see [`super::arena`]).
     pub arena_bytes: usize,
-    /// The geometric refinement ([`crate::refine`]). Its grid describes the input's own
-    /// sensor frame (the sensor's native frame, before `extrinsic`), where it runs.
+    /// The geometric refinement ([`crate::refine`]). Its grid describes the model's frame
+    /// (the points after `extrinsic`), where it runs; a profile's grid is that frame's.
     pub refine: RefineConfig,
 }
 

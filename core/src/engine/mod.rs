@@ -9,12 +9,13 @@
 //! 3. **project**: the projection (eq. 4–6) into the projector's ring, and the pair
 //!    I_{k-1,k};
 //! 4. **network** (tract): `image`, `h0`, `c0` → `pose` (eq. 3), `h1`, `c1`;
-//! 5. **so3**: R onto SO(3), t × s for range-scaled models, E undone
-//!    (`R_S = Eᵀ R_M E`, `T_S = Eᵀ T_M`);
+//! 5. **so3**: R onto SO(3), t × s for range-scaled models;
 //! 6. **refine** ([`crate::refine`]): point-to-plane on the full-resolution scans in the
-//!    sensor frame, seeded by the network's pose (its rotation replaced by the caller's
-//!    rotation prior when one is given), applied only when its integrity figures hold;
-//! 7. **health** ([`crate::health`]): the flags and figures of every stage;
+//!    model's frame (the extrinsic's output, where the profile's sensor grid lies), seeded by
+//!    the network's pose (its rotation replaced by the caller's rotation prior when one is
+//!    given), applied only when its integrity figures hold;
+//! 7. **health** ([`crate::health`]): the flags and figures of every stage; E undone on the
+//!    final pose (`R_S = Eᵀ R_M E`, `T_S = Eᵀ T_M`);
 //! 8. **commit**: the LSTM state, the refiner's grid, the timestamp and the accumulated pose
 //!    (`W_T_L(k+1) = W_T_L(k) · [Rᵀ | −Rᵀ T]`, W = L(0)).
 //!
@@ -219,7 +220,7 @@ impl Engine {
         );
         if !report.pair_ready {
             // A reset frame: no pair for the network; the refiner keeps the scan's grid.
-            self.refiner.prepare(points);
+            self.refiner.prepare(input);
             times.refine_ns = clock.lap();
             return Ok(self.reset_frame(t_ns, health, times));
         }
@@ -229,18 +230,22 @@ impl Engine {
 
         let raw_pose = RawPose::from_eq3(&raw);
         let rule = self.info.translation_scale;
-        let network = stages::to_sensor_frame(&raw_pose, rule, scale, cfg.extrinsic.as_ref())?;
+        let network = stages::to_model_pose(&raw_pose, rule, scale)?;
         times.so3_ns = clock.lap();
 
-        let refined = stages::refine(&mut self.refiner, points, &network, prior);
+        let e = cfg.extrinsic.as_ref();
+        let input = stages::model_frame_points(e.is_some(), points, &self.rotated)?;
+        let model_prior = prior.map(|p| stages::rotation_to_model_frame(p, e));
+        let refined = stages::refine(&mut self.refiner, input, &network, model_prior.as_ref());
         times.refine_ns = clock.lap();
 
         health.record_rotation_block(raw_pose.orthonormality_residual());
         if let Some(r) = &refined {
             health.record_refinement(&network, r);
         }
-        let relative = stages::chosen(network, refined.as_ref());
+        let relative = stages::to_sensor_frame(stages::chosen(network, refined.as_ref()), e);
         health.record_prior(prior, &relative.rotation);
+        times.so3_ns += clock.lap();
 
         let mut accumulator = self.accumulator;
         let pose = accumulator.push(&relative);

@@ -51,31 +51,64 @@ pub(super) fn to_model_frame<'a>(
     Ok(out)
 }
 
-/// Stage 5, so3: the raw pose's rotation block onto SO(3), T times the pair's scale `s` for
-/// a range-scaled model, and E undone (`R_S = Eᵀ R_M E`, `T_S = Eᵀ T_M`): the network's
-/// pose in the input's sensor frame.
-pub(super) fn to_sensor_frame(
+/// The points as the model sees them: the extrinsic's buffer after
+/// [`to_model_frame`] wrote the first `points.len()` of it, or the points themselves.
+pub(super) fn model_frame_points<'a>(
+    rotated: bool,
+    points: &'a [[f32; 3]],
+    buffer: &'a [[f32; 3]],
+) -> Result<&'a [[f32; 3]], Error> {
+    if rotated {
+        buffer.get(..points.len()).ok_or(Error::ScanTooLarge)
+    } else {
+        Ok(points)
+    }
+}
+
+/// Stage 5, so3: the raw pose's rotation block onto SO(3), and T times the pair's scale `s`
+/// for a range-scaled model: the network's pose in the model's frame.
+pub(super) fn to_model_pose(
     raw: &RawPose,
     rule: TranslationScale,
     scale: f32,
-    extrinsic: Option<&Rotation3<f32>>,
 ) -> Result<RelativePose, Error> {
     let mut relative = raw.to_relative()?;
     if rule == TranslationScale::PairScale {
         relative.translation *= scale;
     }
-    if let Some(e) = extrinsic {
-        relative = RelativePose {
-            rotation: e.inverse() * relative.rotation * e,
-            translation: e.inverse() * relative.translation,
-        };
-    }
     Ok(relative)
 }
 
-/// Stage 6, refine: the newer scan's grid built into the refiner's spare half (the older
-/// one stays until commit), then, with the refinement on, the registration seeded by the
-/// network's pose, its rotation replaced by the caller's prior when one is given.
+/// A pose of the model's frame in the input's sensor frame: E undone
+/// (`R_S = Eᵀ R_M E`, `T_S = Eᵀ T_M`).
+pub(super) fn to_sensor_frame(
+    relative: RelativePose,
+    extrinsic: Option<&Rotation3<f32>>,
+) -> RelativePose {
+    match extrinsic {
+        Some(e) => RelativePose {
+            rotation: e.inverse() * relative.rotation * e,
+            translation: e.inverse() * relative.translation,
+        },
+        None => relative,
+    }
+}
+
+/// A rotation of the input's sensor frame in the model's frame: `R_M = E R_S Eᵀ`.
+pub(super) fn rotation_to_model_frame(
+    rotation: &Rotation3<f32>,
+    extrinsic: Option<&Rotation3<f32>>,
+) -> Rotation3<f32> {
+    match extrinsic {
+        Some(e) => e * rotation * e.inverse(),
+        None => *rotation,
+    }
+}
+
+/// Stage 6, refine, in the model's frame (where the profile's sensor grid lies): the newer
+/// scan's grid built into the refiner's spare half (the older one stays until commit), then,
+/// with the refinement on, the registration seeded by the network's pose, its rotation
+/// replaced by the caller's prior (model frame too) when one is given.
 pub(super) fn refine(
     refiner: &mut Refiner<std::vec::Vec<f32>>,
     points: &[[f32; 3]],

@@ -85,6 +85,9 @@ mod tests {
             assert_eq!(s.name().parse::<Scenario>(), Ok(s));
         }
         let err = "moon".parse::<Scenario>().unwrap_err();
-        assert!(err.contains("'moon'") && err.contains("drone-mockup"), "{err}");
+        assert!(
+            err.contains("'moon'") && err.contains("drone-mockup"),
+            "{err}"
+        );
     }
 }
