@@ -28,6 +28,12 @@
  *   the system allocator: the library's allocations in the frame path come from a
  *   fixed-size arena (lidarpose_config.arena_bytes). An exhausted arena is reported as
  *   LIDARPOSE_STATUS_ARENA_EXHAUSTED, never an abort.
+ * - Limits, checked at lidarpose_new before anything is allocated: max_points at most
+ *   1048576, arena_bytes at most 4 GiB (LIDARPOSE_STATUS_INVALID_CONFIG); an allocation the
+ *   system refuses at init is LIDARPOSE_STATUS_OUT_OF_MEMORY. lidarpose_last_error() names
+ *   the field and its limit, and after a failed lidarpose_push_scan the scan's size and time.
+ * - Console: the library writes nothing to stdout or stderr (panics, all caught at this
+ *   boundary, print nothing: lidarpose_new installs a silent panic hook).
  * - Threads: one handle is used by one thread at a time (calls on a handle must not
  *   overlap); distinct handles may be used concurrently from distinct threads.
  * - Refinement (lidarpose_config.refine): by default a fixed-cost point-to-plane refinement
@@ -160,6 +166,9 @@ enum lidarpose_status
   LIDARPOSE_STATUS_NULL_POINTER = 14,
   // A panic was caught at the C boundary; the handle should be freed.
   LIDARPOSE_STATUS_PANIC = 15,
+  // An allocation at init failed: the configuration asks for more memory than the system
+  // gives (nothing was created; the limits are in the config's docs).
+  LIDARPOSE_STATUS_OUT_OF_MEMORY = 16,
 };
 #ifndef __cplusplus
 #if __STDC_VERSION__ >= 202311L
@@ -221,7 +230,8 @@ typedef struct lidarpose lidarpose;
 typedef struct lidarpose_config {
   // A `lidarpose_sensor` value.
   uint32_t sensor;
-  // Scan capacity in points; a larger scan is refused. 0: the profile's (131072).
+  // Scan capacity in points, at most 1048576 (2^20); a larger scan is refused. 0: the
+  // profile's (131072).
   uint32_t max_points;
   // Non-zero: apply `extrinsic`.
   uint32_t has_extrinsic;
@@ -231,7 +241,7 @@ typedef struct lidarpose_config {
   float extrinsic[9];
   // Nominal frame period, ns, for the frame-gap flag. 0: the profile's.
   uint64_t frame_period_ns;
-  // Frame arena bytes reserved at init. 0: 32 MiB.
+  // Frame arena bytes reserved at init, at most 4294967296 (4 GiB). 0: 32 MiB.
   uint64_t arena_bytes;
   // A `lidarpose_refine_mode` value.
   uint32_t refine;
@@ -366,9 +376,10 @@ const char *lidarpose_version(void);
 // A static description of a status code (unknown codes included). Never null.
 const char *lidarpose_status_str(uint32_t status);
 
-// What the last failed `lidarpose_new` on this thread found wrong (for example which
-// metadata field differs), or "" if none failed. Valid until the next `lidarpose_new` on
-// this thread.
+// What the last failed call on this thread found wrong, naming the field or argument and
+// its value (for example which metadata field differs, or the scan's size against the
+// capacity), or "" if none failed yet. The text lives in a buffer of this thread's, valid for
+// the thread's life; the next failing call on the thread replaces it.
 const char *lidarpose_last_error(void);
 
 #ifdef __cplusplus

@@ -18,13 +18,12 @@
 use core::ffi::{c_char, CStr};
 use std::boxed::Box;
 use std::cell::RefCell;
-use std::ffi::CString;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
 
 use nalgebra::{Matrix3, Rotation3};
 
-use crate::engine::{Engine, EngineConfig};
+use crate::engine::{Engine, EngineConfig, InitError};
 use crate::error::Error;
 use crate::health::Health;
 use crate::profile::Sensor;
@@ -53,7 +52,8 @@ pub enum RefineMode {
 pub struct Config {
     /// A `lidarpose_sensor` value.
     pub sensor: u32,
-    /// Scan capacity in points; a larger scan is refused. 0: the profile's (131072).
+    /// Scan capacity in points, at most 1048576 (2^20); a larger scan is refused. 0: the
+    /// profile's (131072).
     pub max_points: u32,
     /// Non-zero: apply `extrinsic`.
     pub has_extrinsic: u32,
@@ -63,7 +63,7 @@ pub struct Config {
     pub extrinsic: [f32; 9],
     /// Nominal frame period, ns, for the frame-gap flag. 0: the profile's.
     pub frame_period_ns: u64,
-    /// Frame arena bytes reserved at init. 0: 32 MiB.
+    /// Frame arena bytes reserved at init, at most 4294967296 (4 GiB). 0: 32 MiB.
     pub arena_bytes: u64,
     /// A `lidarpose_refine_mode` value.
     pub refine: u32,
@@ -98,23 +98,81 @@ pub struct Handle {
     poisoned: bool,
 }
 
-std::thread_local! {
-    static LAST_ERROR: RefCell<Option<CString>> = const { RefCell::new(None) };
+/// What the last failed call on this thread found wrong: a NUL-terminated text in a fixed
+/// buffer (written without allocation, so a refused scan stays off the system allocator;
+/// longer texts are cut at [`LAST_ERROR_BYTES`] − 1 bytes).
+#[repr(C)]
+struct LastError {
+    text: [u8; LAST_ERROR_BYTES],
+    len: usize,
 }
 
-fn set_last_error(msg: &str) {
-    let c = CString::new(msg.replace('\0', " ")).ok();
-    let _ = LAST_ERROR.try_with(|e| *e.borrow_mut() = c);
+/// The size of the `lidarpose_last_error` buffer, NUL included.
+const LAST_ERROR_BYTES: usize = 512;
+
+impl core::fmt::Write for LastError {
+    fn write_str(&mut self, s: &str) -> core::fmt::Result {
+        for &b in s.as_bytes() {
+            if self.len + 1 >= LAST_ERROR_BYTES {
+                break;
+            }
+            if let Some(slot) = self.text.get_mut(self.len) {
+                *slot = if b == 0 { b' ' } else { b };
+                self.len += 1;
+            }
+        }
+        Ok(())
+    }
+}
+
+std::thread_local! {
+    static LAST_ERROR: RefCell<LastError> =
+        const { RefCell::new(LastError { text: [0; LAST_ERROR_BYTES], len: 0 }) };
+}
+
+/// Replaces this thread's last error with `args`.
+fn set_last_error(args: core::fmt::Arguments<'_>) {
+    let _ = LAST_ERROR.try_with(|e| {
+        if let Ok(mut e) = e.try_borrow_mut() {
+            e.len = 0;
+            let _ = core::fmt::Write::write_fmt(&mut *e, args);
+            let end = e.len;
+            if let Some(nul) = e.text.get_mut(end) {
+                *nul = 0;
+            }
+        }
+    });
+}
+
+/// A refusal at init: its status, with the text for `lidarpose_last_error`.
+fn refuse(code: Error, args: core::fmt::Arguments<'_>) -> Status {
+    set_last_error(args);
+    code.into()
+}
+
+/// The library never writes to the host's console: panics (all caught at this boundary and
+/// answered `LIDARPOSE_STATUS_PANIC`) print nothing. Installed once, at the first
+/// `lidarpose_new`.
+fn silence_panics() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| std::panic::set_hook(Box::new(|_| {})));
 }
 
 fn guard(f: impl FnOnce() -> Status) -> Status {
     catch_unwind(AssertUnwindSafe(f)).unwrap_or(Status::Panic)
 }
 
-fn engine_config(cfg: &Config) -> Result<EngineConfig, Error> {
-    let mut ec = Sensor::from_code(cfg.sensor)
-        .ok_or(Error::InvalidConfig)?
-        .engine_config();
+/// The engine configuration of `cfg`; a refusal names the field, its value and its range.
+fn engine_config(cfg: &Config) -> Result<EngineConfig, InitError> {
+    let bad = |text: String| InitError::new(Error::InvalidConfig, text);
+    let profile = Sensor::from_code(cfg.sensor).ok_or_else(|| {
+        bad(std::format!(
+            "sensor {} is not a lidarpose_sensor (0 to {})",
+            cfg.sensor,
+            Sensor::all().len() - 1
+        ))
+    })?;
+    let mut ec = profile.engine_config();
     if cfg.max_points > 0 {
         ec.projection.max_points = cfg.max_points as usize;
     }
@@ -122,22 +180,38 @@ fn engine_config(cfg: &Config) -> Result<EngineConfig, Error> {
         ec.frame_period_ns = cfg.frame_period_ns;
     }
     if cfg.arena_bytes > 0 {
-        ec.arena_bytes = usize::try_from(cfg.arena_bytes).map_err(|_| Error::InvalidConfig)?;
+        ec.arena_bytes = usize::try_from(cfg.arena_bytes).unwrap_or(usize::MAX);
     }
     if cfg.has_extrinsic != 0 {
-        ec.extrinsic = Some(rotation(&cfg.extrinsic).ok_or(Error::InvalidConfig)?);
+        ec.extrinsic = Some(rotation(&cfg.extrinsic).ok_or_else(|| {
+            bad("extrinsic is not a rotation (finite, orthonormal to 1e-4, det +1)".into())
+        })?);
     }
     match cfg.refine {
         0 => {}
         1 => ec.refine = RefineConfig::off(ec.refine.sensor),
         2 => {
-            let it = u8::try_from(cfg.refine_iterations).map_err(|_| Error::InvalidConfig)?;
-            let st = u16::try_from(cfg.refine_stride).map_err(|_| Error::InvalidConfig)?;
-            ec.refine = RefineConfig::projective(ec.refine.sensor, it, st);
-            ec.refine.validate()?;
+            let (it, st) = (cfg.refine_iterations, cfg.refine_stride);
+            let refine = u8::try_from(it)
+                .ok()
+                .zip(u16::try_from(st).ok())
+                .map(|(i, s)| RefineConfig::projective(ec.refine.sensor, i, s))
+                .filter(|r| r.validate().is_ok());
+            ec.refine = refine.ok_or_else(|| {
+                bad(std::format!(
+                    "refine_iterations {it} (1 to {}) or refine_stride {st} (1 to {}) out of range",
+                    crate::refine::MAX_ITERATIONS,
+                    crate::refine::MAX_STRIDE
+                ))
+            })?;
         }
-        _ => return Err(Error::InvalidConfig),
+        other => {
+            return Err(bad(std::format!(
+                "refine {other} is not a lidarpose_refine_mode (0 to 2)"
+            )))
+        }
     }
+    ec.validate()?;
     Ok(ec)
 }
 
@@ -160,7 +234,11 @@ pub unsafe extern "C" fn lidarpose_config_default(sensor: u32, out: *mut Config)
             return Status::NullPointer;
         }
         let Some(profile) = Sensor::from_code(sensor) else {
-            return Status::InvalidConfig;
+            let last = Sensor::all().len() - 1;
+            return refuse(
+                Error::InvalidConfig,
+                format_args!("sensor {sensor} is not a lidarpose_sensor (0 to {last})"),
+            );
         };
         let (refine_iterations, refine_stride) = profile.refine_iterations_stride();
         let cfg = Config {
@@ -193,25 +271,34 @@ pub unsafe extern "C" fn lidarpose_new(
     config: *const Config,
     out: *mut *mut Handle,
 ) -> Status {
-    guard(|| {
+    silence_panics();
+    let status = guard(|| {
         if model_path.is_null() || config.is_null() || out.is_null() {
-            set_last_error("a pointer argument is null");
-            return Status::NullPointer;
+            let which = if model_path.is_null() {
+                "model_path"
+            } else if config.is_null() {
+                "config"
+            } else {
+                "out"
+            };
+            return refuse(
+                Error::NullPointer,
+                format_args!("lidarpose_new: {which} is null"),
+            );
         }
         // SAFETY: non-null and NUL-terminated per the contract.
         let path = unsafe { CStr::from_ptr(model_path) };
         let Ok(path) = path.to_str() else {
-            set_last_error("model_path is not UTF-8");
-            return Status::InvalidConfig;
+            return refuse(
+                Error::InvalidConfig,
+                format_args!("model_path is not UTF-8"),
+            );
         };
         // SAFETY: non-null and valid per the contract.
         let cfg = unsafe { *config };
         let ec = match engine_config(&cfg) {
             Ok(ec) => ec,
-            Err(e) => {
-                set_last_error("configuration out of range (sensor, extrinsic or arena)");
-                return e.into();
-            }
+            Err(e) => return refuse(e.code, format_args!("{}", e.detail)),
         };
         match Engine::from_path(Path::new(path), ec) {
             Ok(engine) => {
@@ -223,12 +310,15 @@ pub unsafe extern "C" fn lidarpose_new(
                 unsafe { out.write(Box::into_raw(handle)) };
                 Status::Ok
             }
-            Err(e) => {
-                set_last_error(&std::format!("{e}"));
-                e.code.into()
-            }
+            Err(e) => refuse(e.code, format_args!("{e}")),
         }
-    })
+    });
+    if status == Status::Panic {
+        set_last_error(format_args!(
+            "an internal panic was caught in lidarpose_new"
+        ));
+    }
+    status
 }
 
 /// Frees a handle from `lidarpose_new`. Null is accepted and ignored.
@@ -286,7 +376,17 @@ pub unsafe extern "C" fn lidarpose_push_scan_with_prior(
 ) -> Status {
     guard(|| {
         if handle.is_null() || xyz.is_null() || out.is_null() {
-            return Status::NullPointer;
+            let which = if handle.is_null() {
+                "handle"
+            } else if xyz.is_null() {
+                "xyz"
+            } else {
+                "out"
+            };
+            return refuse(
+                Error::NullPointer,
+                format_args!("push_scan: {which} is null"),
+            );
         }
         let prior = if rotation_prior.is_null() {
             None
@@ -295,13 +395,21 @@ pub unsafe extern "C" fn lidarpose_push_scan_with_prior(
             let m = unsafe { rotation_prior.cast::<[f32; 9]>().read_unaligned() };
             match rotation(&m) {
                 Some(r) => Some(r),
-                None => return Status::InvalidConfig,
+                None => {
+                    return refuse(
+                        Error::InvalidConfig,
+                        format_args!("push_scan: rotation_prior is not a rotation (finite, orthonormal to 1e-4, det +1)"),
+                    )
+                }
             }
         };
         // SAFETY: live handle, used by one thread at a time, per the contract.
         let h = unsafe { &mut *handle };
         if h.poisoned {
-            return Status::Panic;
+            return refuse(
+                Error::Panic,
+                format_args!("push_scan: this handle caught an internal panic; free it"),
+            );
         }
         // SAFETY: `xyz` holds 3n floats; `[f32; 3]` has the alignment of `f32`. The engine
         // refuses n = 0 and n above the capacity itself.
@@ -311,10 +419,21 @@ pub unsafe extern "C" fn lidarpose_push_scan_with_prior(
         }));
         let estimate = match result {
             Ok(Ok(e)) => e,
-            Ok(Err(e)) => return e.into(),
+            Ok(Err(e)) => {
+                let capacity = h.engine.config().projection.max_points;
+                return refuse(
+                    e,
+                    format_args!(
+                        "push_scan: scan of {n} points (capacity {capacity}) at t_ns {t_ns}: {e}"
+                    ),
+                );
+            }
             Err(_) => {
                 h.poisoned = true;
-                return Status::Panic;
+                return refuse(
+                    Error::Panic,
+                    format_args!("push_scan: an internal panic was caught; free the handle"),
+                );
             }
         };
         let r = estimate.relative.rotation.matrix();
@@ -350,7 +469,10 @@ pub unsafe extern "C" fn lidarpose_reset(handle: *mut Handle) -> Status {
         // SAFETY: live handle per the contract.
         let h = unsafe { &mut *handle };
         if h.poisoned {
-            return Status::Panic;
+            return refuse(
+                Error::Panic,
+                format_args!("reset: this handle caught an internal panic; free it"),
+            );
         }
         h.engine.reset();
         Status::Ok
@@ -375,15 +497,21 @@ pub extern "C" fn lidarpose_status_str(status: u32) -> *const c_char {
     s.as_ptr()
 }
 
-/// What the last failed `lidarpose_new` on this thread found wrong (for example which
-/// metadata field differs), or "" if none failed. Valid until the next `lidarpose_new` on
-/// this thread.
+/// What the last failed call on this thread found wrong, naming the field or argument and
+/// its value (for example which metadata field differs, or the scan's size against the
+/// capacity), or "" if none failed yet. The text lives in a buffer of this thread's, valid for
+/// the thread's life; the next failing call on the thread replaces it.
 #[no_mangle]
 pub extern "C" fn lidarpose_last_error() -> *const c_char {
     LAST_ERROR
-        .try_with(|e| e.borrow().as_ref().map(|c| c.as_ptr()))
+        .try_with(|e| e.as_ptr().cast::<LastError>())
         .ok()
-        .flatten()
+        .and_then(|e| {
+            // SAFETY: the thread-local outlives this call; only its address is taken, and the
+            // text array is the first field of a `repr(C)` struct.
+            let text: *const [u8; LAST_ERROR_BYTES] = unsafe { core::ptr::addr_of!((*e).text) };
+            (!text.is_null()).then_some(text.cast::<c_char>())
+        })
         .unwrap_or(c"".as_ptr())
 }
 
@@ -401,6 +529,25 @@ mod tests {
         }
         let unknown = unsafe { CStr::from_ptr(lidarpose_status_str(99)) };
         assert_eq!(unknown.to_str().unwrap(), "unknown status");
+    }
+
+    #[test]
+    fn the_limits_the_header_states_are_the_engines() {
+        // `lidarpose_config`'s docs and the header's rules give these numbers.
+        assert_eq!(crate::projection::MAX_POINTS, 1_048_576);
+        assert_eq!(EngineConfig::MAX_ARENA_BYTES, 4_294_967_296);
+    }
+
+    #[test]
+    fn last_error_names_the_field_without_allocating_and_cuts_long_texts() {
+        set_last_error(format_args!("max_points {} is above the ceiling", 7));
+        // SAFETY: a NUL-terminated thread-local buffer.
+        let text = unsafe { CStr::from_ptr(lidarpose_last_error()) };
+        assert_eq!(text.to_str().unwrap(), "max_points 7 is above the ceiling");
+        let long = "x".repeat(2 * LAST_ERROR_BYTES);
+        set_last_error(format_args!("{long}\0tail"));
+        let text = unsafe { CStr::from_ptr(lidarpose_last_error()) };
+        assert_eq!(text.to_bytes().len(), LAST_ERROR_BYTES - 1);
     }
 
     /// `Status` is generated from `Error`'s list (its variants, codes and docs in

@@ -45,11 +45,14 @@ pub enum Error {
     NullPointer = 14,
     /// A panic was caught at the C boundary; the handle should be freed.
     Panic = 15,
+    /// An allocation at init failed: the configuration asks for more memory than the system
+    /// gives (nothing was created; the limits are in the config's docs).
+    OutOfMemory = 16,
 }
 
 impl Error {
     /// Every variant, in code order.
-    pub const ALL: [Error; 15] = [
+    pub const ALL: [Error; 16] = [
         Error::InvalidConfig,
         Error::BufferSize,
         Error::EmptyScan,
@@ -65,6 +68,7 @@ impl Error {
         Error::ArenaExhausted,
         Error::NullPointer,
         Error::Panic,
+        Error::OutOfMemory,
     ];
 
     /// The numeric status code (never 0, which means success at the C boundary).
@@ -95,6 +99,7 @@ impl Error {
             Error::ArenaExhausted => c"frame arena exhausted",
             Error::NullPointer => c"null pointer argument",
             Error::Panic => c"internal panic caught at the C boundary",
+            Error::OutOfMemory => c"out of memory at init",
         }
     }
 

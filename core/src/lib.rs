@@ -62,6 +62,8 @@ pub mod capi;
 pub mod engine;
 pub mod error;
 pub mod health;
+#[cfg(feature = "std")]
+mod owned;
 pub mod pose;
 pub mod profile;
 pub mod projection;

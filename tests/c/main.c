@@ -45,6 +45,11 @@ static int failures = 0;
               lidarpose_status_str(want));                                 \
     } while (0)
 
+/* lidarpose_last_error() names what the last failure was about. */
+#define CHECK_ERROR_NAMES(text)                                                     \
+    CHECK(strstr(lidarpose_last_error(), (text)) != NULL, "last_error \"%s\" lacks \"%s\"", \
+          lidarpose_last_error(), (text))
+
 typedef struct {
     uint64_t t_ns;
     double position[3];
@@ -125,6 +130,7 @@ static void check_bad_input(lidarpose *lp, const float *good, size_t n, uint64_t
     if (big) {
         CHECK_STATUS(lidarpose_push_scan(lp, big, CAPACITY + 1, last_t + 1, &out),
                      LIDARPOSE_STATUS_SCAN_TOO_LARGE);
+        CHECK_ERROR_NAMES("capacity");
         free(big);
     }
     float *nans = malloc(n * 3 * sizeof(float));
@@ -188,12 +194,33 @@ static void check_new_failures(const char *mismatched, const char *dir) {
     bad.has_extrinsic = 1;
     bad.extrinsic[0] = 2.0f; /* not a rotation */
     CHECK_STATUS(lidarpose_new(mismatched, &bad, &lp), LIDARPOSE_STATUS_INVALID_CONFIG);
+    CHECK_ERROR_NAMES("extrinsic");
     lidarpose_config bad_refine = cfg;
     bad_refine.refine = LIDARPOSE_REFINE_MODE_PROJECTIVE;
     bad_refine.refine_iterations = 0; /* 1-16 */
     CHECK_STATUS(lidarpose_new(mismatched, &bad_refine, &lp), LIDARPOSE_STATUS_INVALID_CONFIG);
+    CHECK_ERROR_NAMES("refine_iterations 0");
     bad_refine.refine = 9; /* no such mode */
     CHECK_STATUS(lidarpose_new(mismatched, &bad_refine, &lp), LIDARPOSE_STATUS_INVALID_CONFIG);
+    CHECK_ERROR_NAMES("refine 9");
+    CHECK_STATUS(lidarpose_config_default(7, &bad), LIDARPOSE_STATUS_INVALID_CONFIG);
+    CHECK_ERROR_NAMES("sensor 7");
+
+    /* Sizes past the documented ceilings are refused with the field and its limit named,
+       before anything is allocated: the host is never aborted. */
+    lidarpose_config huge = cfg;
+    huge.max_points = 0xFFFFFFFFu;
+    CHECK_STATUS(lidarpose_new(mismatched, &huge, &lp), LIDARPOSE_STATUS_INVALID_CONFIG);
+    CHECK_ERROR_NAMES("max_points 4294967295 is above the ceiling");
+    huge = cfg;
+    huge.arena_bytes = (uint64_t)1 << 40; /* 1 TiB */
+    CHECK_STATUS(lidarpose_new(mismatched, &huge, &lp), LIDARPOSE_STATUS_INVALID_CONFIG);
+    CHECK_ERROR_NAMES("arena_bytes 1099511627776 is above the ceiling");
+    huge.arena_bytes = UINT64_MAX;
+    CHECK_STATUS(lidarpose_new(mismatched, &huge, &lp), LIDARPOSE_STATUS_INVALID_CONFIG);
+    CHECK_ERROR_NAMES("arena_bytes");
+    CHECK_STATUS(lidarpose_new(NULL, &cfg, &lp), LIDARPOSE_STATUS_NULL_POINTER);
+    CHECK_ERROR_NAMES("model_path is null");
     CHECK(lp == (lidarpose *)0x1, "handle written on failure");
     lidarpose_free(NULL); /* accepted */
 }

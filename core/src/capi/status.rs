@@ -44,6 +44,9 @@ pub enum Status {
     NullPointer = 14,
     /// A panic was caught at the C boundary; the handle should be freed.
     Panic = 15,
+    /// An allocation at init failed: the configuration asks for more memory than the system
+    /// gives (nothing was created; the limits are in the config's docs).
+    OutOfMemory = 16,
 }
 
 impl From<Error> for Status {
@@ -64,6 +67,7 @@ impl From<Error> for Status {
             Error::ArenaExhausted => Status::ArenaExhausted,
             Error::NullPointer => Status::NullPointer,
             Error::Panic => Status::Panic,
+            Error::OutOfMemory => Status::OutOfMemory,
         }
     }
 }

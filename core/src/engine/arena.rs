@@ -197,25 +197,30 @@ unsafe impl<A: GlobalAlloc> GlobalAlloc for FrameArena<A> {
 
 /// Makes the arena at least `bytes` large: the first call creates the region (from the
 /// wrapped allocator, at init), later calls add a region only if the capacity is smaller.
-/// Returns the capacity, or `None` when [`MAX_REGIONS`] are already in use.
-pub fn reserve(bytes: usize) -> Option<usize> {
+/// Returns the capacity; `InvalidConfig` when [`MAX_REGIONS`] are already in use,
+/// `OutOfMemory` when the system refuses the region (nothing is added then).
+pub fn reserve(bytes: usize) -> Result<usize, crate::Error> {
     static RESERVING: std::sync::Mutex<()> = std::sync::Mutex::new(());
     let _one_at_a_time = RESERVING.lock().unwrap_or_else(|e| e.into_inner());
     let have = SHARED.capacity.load(Ordering::Acquire);
     if have >= bytes {
-        return Some(have);
+        return Ok(have);
     }
     let add = bytes - have;
     let ix = SHARED.regions.load(Ordering::Acquire);
-    if ix >= MAX_REGIONS {
-        return None;
-    }
+    let (Some(s), Some(e)) = (SHARED.starts.get(ix), SHARED.ends.get(ix)) else {
+        return Err(crate::Error::InvalidConfig);
+    };
     // The region is allocated outside any frame scope, from the wrapped allocator, and lives
-    // for the rest of the program.
+    // for the rest of the program. A refusal is an error, never an abort.
+    let mut bytes_of_region = std::vec::Vec::<MaybeUninit<u8>>::new();
+    bytes_of_region
+        .try_reserve_exact(add)
+        .map_err(|_| crate::Error::OutOfMemory)?;
+    bytes_of_region.resize(add, MaybeUninit::uninit());
     let region: &'static mut [MaybeUninit<u8>] =
-        std::boxed::Box::leak(std::vec![MaybeUninit::<u8>::uninit(); add].into_boxed_slice());
+        std::boxed::Box::leak(bytes_of_region.into_boxed_slice());
     let start = region.as_ptr() as usize;
-    let (s, e) = (SHARED.starts.get(ix)?, SHARED.ends.get(ix)?);
     s.store(start, Ordering::Relaxed);
     e.store(start + add, Ordering::Relaxed);
     SHARED.regions.store(ix + 1, Ordering::Release);
@@ -223,7 +228,7 @@ pub fn reserve(bytes: usize) -> Option<usize> {
         pool.insert_free_block(region);
     });
     SHARED.capacity.fetch_add(add, Ordering::AcqRel);
-    Some(have + add)
+    Ok(have + add)
 }
 
 /// A counter snapshot of the arena.

@@ -49,7 +49,8 @@ pub struct EngineConfig {
     pub frame_period_ns: u64,
     /// A gap longer than this many nominal periods raises `HEALTH_FRAME_GAP`.
     pub max_frame_gap: f32,
-    /// Bytes of the frame arena reserved at init (see [`super::arena`]).
+    /// Bytes of the frame arena reserved at init (see [`super::arena`]), at most
+    /// [`EngineConfig::MAX_ARENA_BYTES`].
     pub arena_bytes: usize,
     /// The geometric refinement ([`crate::refine`]). Its grid describes the model's frame
     /// (the points after `extrinsic`), where it runs; a profile's grid is that frame's.
@@ -60,6 +61,9 @@ impl EngineConfig {
     /// The default arena: 32 MiB (the shipped models' high-water mark is measured by
     /// `lidarpose-capi`'s `frame_alloc` test; see capi/README.md).
     pub const DEFAULT_ARENA_BYTES: usize = 32 << 20;
+
+    /// The largest arena accepted: 4 GiB.
+    pub const MAX_ARENA_BYTES: usize = 4 << 30;
 
     /// A configuration for `projection`, identity extrinsic, no gap check, refinement off.
     pub fn new(projection: ProjectionConfig) -> Self {
@@ -73,9 +77,30 @@ impl EngineConfig {
         }
     }
 
-    /// Checks what [`crate::engine::Engine::new`] needs before it touches the model: the
-    /// projection, the gap factor and the refinement.
+    /// Checks what [`crate::engine::Engine::new`] needs before it touches the model or
+    /// allocates: the capacity and arena ceilings, the projection and the gap factor. The
+    /// detail names the field and its limit.
     pub fn validate(&self) -> Result<(), InitError> {
+        if self.projection.max_points > crate::projection::MAX_POINTS {
+            return Err(InitError::new(
+                Error::InvalidConfig,
+                std::format!(
+                    "max_points {} is above the ceiling {}",
+                    self.projection.max_points,
+                    crate::projection::MAX_POINTS
+                ),
+            ));
+        }
+        if self.arena_bytes > Self::MAX_ARENA_BYTES {
+            return Err(InitError::new(
+                Error::InvalidConfig,
+                std::format!(
+                    "arena_bytes {} is above the ceiling {}",
+                    self.arena_bytes,
+                    Self::MAX_ARENA_BYTES
+                ),
+            ));
+        }
         self.projection
             .validate()
             .map_err(|e| InitError::new(e, "projection configuration out of range"))?;

@@ -95,12 +95,22 @@ impl Engine {
         })?;
         // Every frame does the same work (see `Projector::set_constant_cost`).
         projector.set_constant_cost(true);
-        if arena::reserve(cfg.arena_bytes).is_none() {
-            return Err(InitError::new(
-                Error::InvalidConfig,
-                "the frame arena has no region left to grow into",
-            ));
-        }
+        let rotated = crate::owned::filled(p.max_points, [0.0; 3]).map_err(|e| {
+            InitError::new(
+                e,
+                format!("the extrinsic's buffer of {} points", p.max_points),
+            )
+        })?;
+        arena::reserve(cfg.arena_bytes).map_err(|e| {
+            let why = match e {
+                Error::OutOfMemory => "the system refused it",
+                _ => "the arena has no region left to grow into",
+            };
+            InitError::new(
+                e,
+                format!("frame arena of {} bytes: {why}", cfg.arena_bytes),
+            )
+        })?;
         let mut engine = Engine {
             cfg,
             info: loaded.info,
@@ -109,7 +119,7 @@ impl Engine {
             carried,
             projector,
             refiner,
-            rotated: vec![[0.0; 3]; p.max_points],
+            rotated,
             accumulator: PoseAccumulator::new(),
             last_t_ns: None,
             frames: 0,

@@ -52,6 +52,10 @@ use crate::error::Error;
 /// The largest plane side and depth extent accepted, in cells.
 pub const MAX_PLANE_SIDE: usize = 4096;
 
+/// The largest scan capacity accepted, in points (`max_points`; 2^20, four times an
+/// Ouster OS2-128's scan): the engine sizes its buffers by it at init.
+pub const MAX_POINTS: usize = 1 << 20;
+
 /// How the points of a pair are normalized before quantization.
 #[derive(Copy, Clone, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -91,7 +95,8 @@ pub struct ProjectionConfig {
     pub normalization: Normalization,
     /// Quantize the depth coordinate too (eq. 4 as written) or keep it continuous.
     pub quantize_depth: bool,
-    /// Capacity: points past this index in a scan are counted as over capacity and ignored.
+    /// Capacity, 1 to [`MAX_POINTS`]: points past this index in a scan are counted as over
+    /// capacity and ignored.
     pub max_points: usize,
 }
 
@@ -122,7 +127,7 @@ impl ProjectionConfig {
             Normalization::Metric => true,
             Normalization::RangeScaled { hysteresis } => (0.0..1.0).contains(&hysteresis),
         };
-        let cap_ok = self.max_points >= 1 && u32::try_from(self.max_points).is_ok();
+        let cap_ok = (1..=MAX_POINTS).contains(&self.max_points);
         if sides && q_ok && centre_ok && norm_ok && cap_ok {
             Ok(())
         } else {

@@ -10,6 +10,6 @@ pub mod kernel;
 pub mod projector;
 pub mod scale;
 
-pub use config::{Normalization, ProjectionConfig};
+pub use config::{Normalization, ProjectionConfig, MAX_POINTS};
 pub use kernel::FrameStats;
 pub use projector::{FrameReport, PairView, Projector};

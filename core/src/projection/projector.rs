@@ -267,7 +267,7 @@ impl Projector<std::vec::Vec<f32>> {
     /// A projector that owns its storage (allocated here, once).
     pub fn with_owned_storage(cfg: ProjectionConfig) -> Result<Self, Error> {
         cfg.validate()?;
-        Projector::new(cfg, std::vec![0.0; cfg.storage_len()])
+        Projector::new(cfg, crate::owned::filled(cfg.storage_len(), 0.0)?)
     }
 }
 

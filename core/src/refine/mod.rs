@@ -46,6 +46,11 @@ pub enum Refinement {
     },
 }
 
+/// The most Gauss–Newton iterations a [`Refinement::Projective`] may ask for.
+pub const MAX_ITERATIONS: u8 = 16;
+/// The largest subsampling stride a [`Refinement::Projective`] may ask for.
+pub const MAX_STRIDE: u16 = 64;
+
 /// Iterations that search the 3 × 3 neighbourhood of the projected cell; later ones, seeded
 /// within a cell by then, match in the projected cell alone (a ninth of the cost).
 pub const SEARCH_ITERATIONS: u8 = 2;
@@ -110,8 +115,8 @@ impl RefineConfig {
         match self.mode {
             Refinement::Off => Ok(()),
             Refinement::Projective { iterations, stride } => {
-                let ok = (1..=16).contains(&iterations)
-                    && (1..=64).contains(&stride)
+                let ok = (1..=MAX_ITERATIONS).contains(&iterations)
+                    && (1..=MAX_STRIDE).contains(&stride)
                     && self.sensor.is_valid()
                     && self.max_distance.is_finite()
                     && self.max_distance > 0.0
@@ -341,6 +346,6 @@ impl Refiner<std::vec::Vec<f32>> {
     /// A refiner that owns its storage (allocated here, once).
     pub fn with_owned_storage(cfg: RefineConfig) -> Result<Self, Error> {
         cfg.validate()?;
-        Refiner::new(cfg, std::vec![f32::NAN; cfg.storage_len()])
+        Refiner::new(cfg, crate::owned::filled(cfg.storage_len(), f32::NAN)?)
     }
 }
