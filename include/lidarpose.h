@@ -169,6 +169,9 @@ enum lidarpose_status
   // An allocation at init failed: the configuration asks for more memory than the system
   // gives (nothing was created; the limits are in the config's docs).
   LIDARPOSE_STATUS_OUT_OF_MEMORY = 16,
+  // The model file's SHA-256 differs from the expected digest in the configuration: a
+  // corrupt or substituted model (nothing was created).
+  LIDARPOSE_STATUS_MODEL_DIGEST_MISMATCH = 17,
 };
 #ifndef __cplusplus
 #if __STDC_VERSION__ >= 202311L
@@ -249,6 +252,12 @@ typedef struct lidarpose_config {
   uint32_t refine_iterations;
   // Subsampling stride over the grid cells with `LIDARPOSE_REFINE_MODE_PROJECTIVE`.
   uint32_t refine_stride;
+  // Non-zero: `lidarpose_new` refuses a model file whose SHA-256 is not
+  // `expected_sha256` (`LIDARPOSE_STATUS_MODEL_DIGEST_MISMATCH`). The shipped models'
+  // digests are in models/golden/manifest.json; `lidarpose_model_digest` gives a handle's.
+  uint32_t has_expected_sha256;
+  // The expected SHA-256 of the model file, 32 bytes.
+  uint8_t expected_sha256[32];
 } lidarpose_config;
 
 // The health of one estimate. Plain data, `repr(C)`.
@@ -369,6 +378,12 @@ lidarpose_status lidarpose_push_scan_with_prior(struct lidarpose *handle,
 // # Safety
 // `handle` is null or live.
 lidarpose_status lidarpose_reset(struct lidarpose *handle);
+
+// Writes the SHA-256 of the model file `handle` was made from to `out[0..32]`.
+//
+// # Safety
+// `handle` is null or live; `out` is null or writable for 32 bytes.
+lidarpose_status lidarpose_model_digest(const struct lidarpose *handle, uint8_t *out);
 
 // The library version, its tract version and the model contract it implements. Static.
 const char *lidarpose_version(void);

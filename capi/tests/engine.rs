@@ -321,6 +321,51 @@ fn a_refinement_that_cannot_run_is_flagged_untrusted() {
     }
 }
 
+/// A shipped model's SHA-256 from models/golden/manifest.json (`"<name>": { "sha256": … }`).
+fn manifest_digest(name: &str) -> [u8; 32] {
+    let manifest = std::fs::read_to_string(model("golden/manifest.json")).expect("manifest");
+    let entry = manifest
+        .split(&format!("\"{name}\": {{"))
+        .nth(1)
+        .expect("the model is in the manifest");
+    let hex = entry
+        .split("\"sha256\": \"")
+        .nth(1)
+        .and_then(|h| h.get(..64))
+        .expect("its digest");
+    let mut out = [0u8; 32];
+    for (i, b) in out.iter_mut().enumerate() {
+        *b = u8::from_str_radix(&hex[2 * i..2 * i + 2], 16).expect("hex");
+    }
+    out
+}
+
+#[test]
+fn a_model_is_checked_against_its_expected_digest() {
+    let want = manifest_digest("flight.onnx");
+    let bytes = model_bytes("flight.onnx");
+    let cfg = EngineConfig {
+        expected_sha256: Some(want),
+        ..Sensor::FlashLunar.engine_config()
+    };
+    let engine = Engine::new(&bytes, cfg).unwrap();
+    assert_eq!(engine.model_digest(), want, "the digest the manifest names");
+    let unchecked = Engine::new(&bytes, Sensor::FlashLunar.engine_config()).unwrap();
+    assert_eq!(unchecked.model_digest(), want);
+    // 64 bytes flipped in the middle of the weights: refused before the model is parsed.
+    let mut flipped = bytes.clone();
+    let mid = flipped.len() / 2;
+    for b in &mut flipped[mid..mid + 64] {
+        *b ^= 0xFF;
+    }
+    let (code, detail) = init_error(&flipped, cfg);
+    assert_eq!(code, Error::ModelDigestMismatch);
+    assert!(detail.contains("cae924aed2b6fc9b"), "{detail}");
+    // The drone model where the lunar one is expected: refused the same way.
+    let (code, _) = init_error(&model_bytes("flight_drone.onnx"), cfg);
+    assert_eq!(code, Error::ModelDigestMismatch);
+}
+
 #[test]
 fn the_cnn_only_model_runs_without_state() {
     let mut engine =

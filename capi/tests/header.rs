@@ -60,6 +60,7 @@ fn header_declares_every_exported_function() {
         "lidarpose_version",
         "lidarpose_status_str",
         "lidarpose_last_error",
+        "lidarpose_model_digest",
     ] {
         assert!(
             header.contains(&format!("{f}(")),

@@ -71,6 +71,12 @@ pub struct Config {
     pub refine_iterations: u32,
     /// Subsampling stride over the grid cells with `LIDARPOSE_REFINE_MODE_PROJECTIVE`.
     pub refine_stride: u32,
+    /// Non-zero: `lidarpose_new` refuses a model file whose SHA-256 is not
+    /// `expected_sha256` (`LIDARPOSE_STATUS_MODEL_DIGEST_MISMATCH`). The shipped models'
+    /// digests are in models/golden/manifest.json; `lidarpose_model_digest` gives a handle's.
+    pub has_expected_sha256: u32,
+    /// The expected SHA-256 of the model file, 32 bytes.
+    pub expected_sha256: [u8; 32],
 }
 
 /// One estimate. All frames as in `lidarpose-core`'s `pose` module.
@@ -182,6 +188,9 @@ fn engine_config(cfg: &Config) -> Result<EngineConfig, InitError> {
     if cfg.arena_bytes > 0 {
         ec.arena_bytes = usize::try_from(cfg.arena_bytes).unwrap_or(usize::MAX);
     }
+    if cfg.has_expected_sha256 != 0 {
+        ec.expected_sha256 = Some(cfg.expected_sha256);
+    }
     if cfg.has_extrinsic != 0 {
         ec.extrinsic = Some(rotation(&cfg.extrinsic).ok_or_else(|| {
             bad("extrinsic is not a rotation (finite, orthonormal to 1e-4, det +1)".into())
@@ -251,6 +260,8 @@ pub unsafe extern "C" fn lidarpose_config_default(sensor: u32, out: *mut Config)
             refine: RefineMode::Default as u32,
             refine_iterations: u32::from(refine_iterations),
             refine_stride: u32::from(refine_stride),
+            has_expected_sha256: 0,
+            expected_sha256: [0; 32],
         };
         // SAFETY: `out` is non-null and writable per the contract.
         unsafe { out.write(cfg) };
@@ -475,6 +486,28 @@ pub unsafe extern "C" fn lidarpose_reset(handle: *mut Handle) -> Status {
             );
         }
         h.engine.reset();
+        Status::Ok
+    })
+}
+
+/// Writes the SHA-256 of the model file `handle` was made from to `out[0..32]`.
+///
+/// # Safety
+/// `handle` is null or live; `out` is null or writable for 32 bytes.
+#[no_mangle]
+pub unsafe extern "C" fn lidarpose_model_digest(handle: *const Handle, out: *mut u8) -> Status {
+    guard(|| {
+        if handle.is_null() || out.is_null() {
+            let which = if handle.is_null() { "handle" } else { "out" };
+            return refuse(
+                Error::NullPointer,
+                format_args!("model_digest: {which} is null"),
+            );
+        }
+        // SAFETY: live handle per the contract.
+        let digest = unsafe { &*handle }.engine.model_digest();
+        // SAFETY: `out` is writable for 32 bytes per the contract.
+        unsafe { core::ptr::copy_nonoverlapping(digest.as_ptr(), out, digest.len()) };
         Status::Ok
     })
 }

@@ -48,11 +48,14 @@ pub enum Error {
     /// An allocation at init failed: the configuration asks for more memory than the system
     /// gives (nothing was created; the limits are in the config's docs).
     OutOfMemory = 16,
+    /// The model file's SHA-256 differs from the expected digest in the configuration: a
+    /// corrupt or substituted model (nothing was created).
+    ModelDigestMismatch = 17,
 }
 
 impl Error {
     /// Every variant, in code order.
-    pub const ALL: [Error; 16] = [
+    pub const ALL: [Error; 17] = [
         Error::InvalidConfig,
         Error::BufferSize,
         Error::EmptyScan,
@@ -69,6 +72,7 @@ impl Error {
         Error::NullPointer,
         Error::Panic,
         Error::OutOfMemory,
+        Error::ModelDigestMismatch,
     ];
 
     /// The numeric status code (never 0, which means success at the C boundary).
@@ -100,6 +104,7 @@ impl Error {
             Error::NullPointer => c"null pointer argument",
             Error::Panic => c"internal panic caught at the C boundary",
             Error::OutOfMemory => c"out of memory at init",
+            Error::ModelDigestMismatch => c"model SHA-256 differs from the expected digest",
         }
     }
 

@@ -225,6 +225,31 @@ static void check_new_failures(const char *mismatched, const char *dir) {
     lidarpose_free(NULL); /* accepted */
 }
 
+/* The model's digest: a handle reports it, and a config that expects it accepts the file
+   while one that expects any other digest refuses it. */
+static void check_model_digest(lidarpose *lp, const char *model, const lidarpose_config *base) {
+    uint8_t digest[32] = {0};
+    CHECK_STATUS(lidarpose_model_digest(NULL, digest), LIDARPOSE_STATUS_NULL_POINTER);
+    CHECK_STATUS(lidarpose_model_digest(lp, NULL), LIDARPOSE_STATUS_NULL_POINTER);
+    CHECK_STATUS(lidarpose_model_digest(lp, digest), LIDARPOSE_STATUS_OK);
+    int nonzero = 0;
+    for (int i = 0; i < 32; i++) {
+        nonzero |= digest[i];
+    }
+    CHECK(nonzero, "the model digest is all zero");
+    lidarpose_config cfg = *base;
+    cfg.has_expected_sha256 = 1;
+    memcpy(cfg.expected_sha256, digest, sizeof digest);
+    lidarpose *checked = NULL;
+    CHECK_STATUS(lidarpose_new(model, &cfg, &checked), LIDARPOSE_STATUS_OK);
+    lidarpose_free(checked);
+    cfg.expected_sha256[7] ^= 0x01;
+    lidarpose *refused = (lidarpose *)0x1;
+    CHECK_STATUS(lidarpose_new(model, &cfg, &refused), LIDARPOSE_STATUS_MODEL_DIGEST_MISMATCH);
+    CHECK_ERROR_NAMES("SHA-256");
+    CHECK(refused == (lidarpose *)0x1, "handle written on a digest mismatch");
+}
+
 int main(int argc, char **argv) {
     if (argc != 6) {
         fprintf(stderr, "usage: %s MODEL MISMATCHED_MODEL FIXTURE_DIR FRAMES TOLERANCE\n", argv[0]);
@@ -300,6 +325,7 @@ int main(int argc, char **argv) {
               "W is not L(0) after reset");
         free(xyz);
     }
+    check_model_digest(lp, model, &cfg);
     lidarpose_free(lp);
 
     if (failures) {

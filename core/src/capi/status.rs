@@ -47,6 +47,9 @@ pub enum Status {
     /// An allocation at init failed: the configuration asks for more memory than the system
     /// gives (nothing was created; the limits are in the config's docs).
     OutOfMemory = 16,
+    /// The model file's SHA-256 differs from the expected digest in the configuration: a
+    /// corrupt or substituted model (nothing was created).
+    ModelDigestMismatch = 17,
 }
 
 impl From<Error> for Status {
@@ -68,6 +71,7 @@ impl From<Error> for Status {
             Error::NullPointer => Status::NullPointer,
             Error::Panic => Status::Panic,
             Error::OutOfMemory => Status::OutOfMemory,
+            Error::ModelDigestMismatch => Status::ModelDigestMismatch,
         }
     }
 }

@@ -52,6 +52,11 @@ pub struct EngineConfig {
     /// Bytes of the frame arena reserved at init (see [`super::arena`]), at most
     /// [`EngineConfig::MAX_ARENA_BYTES`].
     pub arena_bytes: usize,
+    /// The model file's expected SHA-256: init refuses a model whose digest differs
+    /// (`ModelDigestMismatch`). `None`: not checked (the digest is still computed,
+    /// [`crate::engine::Engine::model_digest`]). The shipped models' digests are in
+    /// models/golden/manifest.json.
+    pub expected_sha256: Option<[u8; 32]>,
     /// The geometric refinement ([`crate::refine`]). Its grid describes the model's frame
     /// (the points after `extrinsic`), where it runs; a profile's grid is that frame's.
     pub refine: RefineConfig,
@@ -73,6 +78,7 @@ impl EngineConfig {
             frame_period_ns: 0,
             max_frame_gap: 1.5,
             arena_bytes: Self::DEFAULT_ARENA_BYTES,
+            expected_sha256: None,
             refine: RefineConfig::off(Sensor::FlashLunar.grid()),
         }
     }

@@ -65,6 +65,7 @@ pub struct Engine {
     accumulator: PoseAccumulator,
     last_t_ns: Option<u64>,
     frames: u64,
+    digest: [u8; 32],
 }
 
 /// What a successful step changes, applied only once the whole frame has succeeded.
@@ -79,6 +80,19 @@ impl Engine {
     /// plan and a reused state, reserves the arena and runs one warm-up inference.
     pub fn new(bytes: &[u8], cfg: EngineConfig) -> Result<Engine, InitError> {
         cfg.validate()?;
+        let digest = model::sha256(bytes);
+        if let Some(want) = cfg.expected_sha256 {
+            if want != digest {
+                return Err(InitError::new(
+                    Error::ModelDigestMismatch,
+                    format!(
+                        "model SHA-256 {} differs from the expected {}",
+                        model::hex(&digest),
+                        model::hex(&want)
+                    ),
+                ));
+            }
+        }
         let p = cfg.projection;
         let loaded = model::load(bytes, &p)?;
         let state = TypedSimpleState::new(&loaded.plan)
@@ -123,6 +137,7 @@ impl Engine {
             accumulator: PoseAccumulator::new(),
             last_t_ns: None,
             frames: 0,
+            digest,
         };
         // One inference on a blank pair: the runtime's lazy set-up happens here, at init,
         // and any failure of the plan on real shapes shows now rather than at frame time.
@@ -153,6 +168,11 @@ impl Engine {
     /// The configuration.
     pub fn config(&self) -> &EngineConfig {
         &self.cfg
+    }
+
+    /// The SHA-256 of the model bytes this engine was made from.
+    pub fn model_digest(&self) -> [u8; 32] {
+        self.digest
     }
 
     /// Forgets the sequence: zero LSTM state, empty projector ring, W reset. The next scan

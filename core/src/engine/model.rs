@@ -13,6 +13,7 @@ use tract_onnx::tract_hir::internal::DimLike;
 use super::InitError;
 use crate::error::Error;
 use crate::projection::{Normalization, ProjectionConfig};
+use sha2::{Digest, Sha256};
 
 /// The contract version this engine implements (`lidarpose.contract`).
 pub const CONTRACT_VERSION: &str = "1";
@@ -315,4 +316,19 @@ fn check_projection(
 /// object, and the registration with it.
 fn keep_generic_kernels() {
     core::hint::black_box(&*tract_onnx::tract_core::tract_linalg::generic::mmm::generic_f64_4x4);
+}
+
+/// The SHA-256 of `bytes`.
+pub(super) fn sha256(bytes: &[u8]) -> [u8; 32] {
+    Sha256::digest(bytes).into()
+}
+
+/// A digest in lower-case hex.
+pub(super) fn hex(digest: &[u8; 32]) -> String {
+    use core::fmt::Write as _;
+    let mut s = String::with_capacity(64);
+    for b in digest {
+        let _ = write!(s, "{b:02x}");
+    }
+    s
 }
