@@ -80,19 +80,7 @@ impl Engine {
     /// plan and a reused state, reserves the arena and runs one warm-up inference.
     pub fn new(bytes: &[u8], cfg: EngineConfig) -> Result<Engine, InitError> {
         cfg.validate()?;
-        let digest = model::sha256(bytes);
-        if let Some(want) = cfg.expected_sha256 {
-            if want != digest {
-                return Err(InitError::new(
-                    Error::ModelDigestMismatch,
-                    format!(
-                        "model SHA-256 {} differs from the expected {}",
-                        model::hex(&digest),
-                        model::hex(&want)
-                    ),
-                ));
-            }
-        }
+        let digest = model::checked_digest(bytes, cfg.expected_sha256)?;
         let p = cfg.projection;
         let loaded = model::load(bytes, &p)?;
         let state = TypedSimpleState::new(&loaded.plan)

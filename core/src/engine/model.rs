@@ -318,13 +318,28 @@ fn keep_generic_kernels() {
     core::hint::black_box(&*tract_onnx::tract_core::tract_linalg::generic::mmm::generic_f64_4x4);
 }
 
-/// The SHA-256 of `bytes`.
-pub(super) fn sha256(bytes: &[u8]) -> [u8; 32] {
-    Sha256::digest(bytes).into()
+/// The SHA-256 of the model `bytes`, refused (`ModelDigestMismatch`, both digests named)
+/// when an `expected` one differs.
+pub(super) fn checked_digest(
+    bytes: &[u8],
+    expected: Option<[u8; 32]>,
+) -> Result<[u8; 32], InitError> {
+    let digest: [u8; 32] = Sha256::digest(bytes).into();
+    match expected {
+        Some(want) if want != digest => Err(InitError::new(
+            Error::ModelDigestMismatch,
+            format!(
+                "model SHA-256 {} differs from the expected {}",
+                hex(&digest),
+                hex(&want)
+            ),
+        )),
+        _ => Ok(digest),
+    }
 }
 
 /// A digest in lower-case hex.
-pub(super) fn hex(digest: &[u8; 32]) -> String {
+fn hex(digest: &[u8; 32]) -> String {
     use core::fmt::Write as _;
     let mut s = String::with_capacity(64);
     for b in digest {
