@@ -150,7 +150,7 @@ fn set_last_error(args: core::fmt::Arguments<'_>) {
     });
 }
 
-/// A refusal at init: its status, with the text for `lidarpose_last_error`.
+/// A refusal (at init or of a scan): its status, with the text for `lidarpose_last_error`.
 fn refuse(code: Error, args: core::fmt::Arguments<'_>) -> Status {
     set_last_error(args);
     code.into()
