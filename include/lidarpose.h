@@ -32,6 +32,10 @@
  *   1048576, arena_bytes at most 4 GiB (LIDARPOSE_STATUS_INVALID_CONFIG); an allocation the
  *   system refuses at init is LIDARPOSE_STATUS_OUT_OF_MEMORY. lidarpose_last_error() names
  *   the field and its limit, and after a failed lidarpose_push_scan the scan's size and time.
+ * - Time: t_ns must grow, by at most 60 s per scan (LIDARPOSE_STATUS_TIME_BACKWARDS,
+ *   LIDARPOSE_STATUS_TIME_JUMP; UINT64_MAX is never a time); a scan less than half a frame
+ *   period after the previous one is flagged LIDARPOSE_HEALTH_FRAME_EARLY, one more than
+ *   max_frame_gap periods after it LIDARPOSE_HEALTH_FRAME_GAP.
  * - Console: the library writes nothing to stdout or stderr (panics, all caught at this
  *   boundary, print nothing: lidarpose_new installs a silent panic hook).
  * - Threads: one handle is used by one thread at a time (calls on a handle must not
@@ -68,8 +72,9 @@
 // [`HEALTH_RESIDUAL_LIMIT`] before `so3` corrected it: the input is unlike the training data.
 #define LIDARPOSE_HEALTH_ROTATION_RESIDUAL (1 << 2)
 
-// Fewer than [`HEALTH_MIN_USED_FRACTION`] of the scan's points were used (non-finite or
-// outside the projection window).
+// Fewer than [`HEALTH_MIN_USED_FRACTION`] of the scan's points, or fewer than
+// [`HEALTH_MIN_USED_POINTS`] points, were used (the rest non-finite or outside the
+// projection window): for example a scan with a single valid point.
 #define LIDARPOSE_HEALTH_FEW_POINTS (1 << 3)
 
 // The range scale stepped between the two frames of this pair (`RangeScaled` only): the
@@ -104,6 +109,11 @@
 // unverified. (Degenerate geometry has its own flag, [`HEALTH_DEGENERATE`].)
 #define LIDARPOSE_HEALTH_REFINE_FAILED (1 << 10)
 
+// The scan came less than half a nominal frame period after the previous one (a duplicated
+// or mis-stamped frame, for example 1 ns later): the pair spans less motion than the
+// network was trained on. Needs a known period.
+#define LIDARPOSE_HEALTH_FRAME_EARLY (1 << 11)
+
 // Rotation disagreement limit, degrees (about 5× the network's per-frame error).
 #define LIDARPOSE_HEALTH_DISAGREEMENT_DEG 1.0
 
@@ -120,8 +130,12 @@
 // The used fraction of points under which [`HEALTH_FEW_POINTS`] is raised.
 #define LIDARPOSE_HEALTH_MIN_USED_FRACTION 0.25
 
+// The number of used points under which [`HEALTH_FEW_POINTS`] is raised whatever the
+// fraction.
+#define LIDARPOSE_HEALTH_MIN_USED_POINTS 32
+
 // Flags that mean "do not trust this estimate without another source".
-#define LIDARPOSE_HEALTH_UNTRUSTED ((((((LIDARPOSE_HEALTH_FRAME_GAP | LIDARPOSE_HEALTH_ROTATION_RESIDUAL) | LIDARPOSE_HEALTH_FEW_POINTS) | LIDARPOSE_HEALTH_DEGENERATE) | LIDARPOSE_HEALTH_NETWORK_DISAGREES) | LIDARPOSE_HEALTH_PRIOR_DISAGREES) | LIDARPOSE_HEALTH_REFINE_FAILED)
+#define LIDARPOSE_HEALTH_UNTRUSTED (((((((LIDARPOSE_HEALTH_FRAME_GAP | LIDARPOSE_HEALTH_ROTATION_RESIDUAL) | LIDARPOSE_HEALTH_FEW_POINTS) | LIDARPOSE_HEALTH_DEGENERATE) | LIDARPOSE_HEALTH_NETWORK_DISAGREES) | LIDARPOSE_HEALTH_PRIOR_DISAGREES) | LIDARPOSE_HEALTH_REFINE_FAILED) | LIDARPOSE_HEALTH_FRAME_EARLY)
 
 // Status of every call. The numbers are the core's `Error` codes; 0 is success. A code is
 // never reused for another meaning.
@@ -172,6 +186,10 @@ enum lidarpose_status
   // The model file's SHA-256 differs from the expected digest in the configuration: a
   // corrupt or substituted model (nothing was created).
   LIDARPOSE_STATUS_MODEL_DIGEST_MISMATCH = 17,
+  // The scan's timestamp is `u64::MAX`, or more than the engine's `MAX_SCAN_INTERVAL_NS`
+  // (60 s) after the previous accepted scan's: a clock jump, refused so that it cannot
+  // lock the stream (nothing was projected; a reset starts a new sequence at any time).
+  LIDARPOSE_STATUS_TIME_JUMP = 18,
 };
 #ifndef __cplusplus
 #if __STDC_VERSION__ >= 202311L

@@ -4,8 +4,10 @@
 
 extern crate lidarpose;
 
+use lidarpose_core::engine::MAX_SCAN_INTERVAL_NS;
 use lidarpose_core::health::{
-    HEALTH_ARENA_OFF, HEALTH_FRAME_GAP, HEALTH_REFINED, HEALTH_REFINE_FAILED, HEALTH_RESET,
+    HEALTH_ARENA_OFF, HEALTH_DEGENERATE, HEALTH_FEW_POINTS, HEALTH_FRAME_EARLY, HEALTH_FRAME_GAP,
+    HEALTH_REFINED, HEALTH_REFINE_FAILED, HEALTH_RESET,
 };
 use lidarpose_core::profile::Sensor;
 use lidarpose_core::refine::RefineConfig;
@@ -364,6 +366,63 @@ fn a_model_is_checked_against_its_expected_digest() {
     // The drone model where the lunar one is expected: refused the same way.
     let (code, _) = init_error(&model_bytes("flight_drone.onnx"), cfg);
     assert_eq!(code, Error::ModelDigestMismatch);
+}
+
+#[test]
+fn timestamps_have_limits_and_cannot_lock_the_stream() {
+    let s = scans();
+    let mut engine =
+        Engine::from_path(model("flight.onnx"), Sensor::FlashLunar.engine_config()).unwrap();
+    assert_eq!(engine.step(&s[0].1, u64::MAX).unwrap_err(), Error::TimeJump);
+    engine.step(&s[0].1, s[0].0).unwrap();
+    // u64::MAX after a good scan, and a jump past the limit: refused, nothing changes.
+    assert_eq!(engine.step(&s[1].1, u64::MAX).unwrap_err(), Error::TimeJump);
+    let jump = s[0].0 + MAX_SCAN_INTERVAL_NS + 1;
+    assert_eq!(engine.step(&s[1].1, jump).unwrap_err(), Error::TimeJump);
+    let next = engine.step(&s[1].1, s[1].0).unwrap();
+    assert!(
+        !next.health.has(HEALTH_RESET) && next.health.trusted(),
+        "{:?}",
+        next.health
+    );
+    // 1 ns after the previous scan: accepted, flagged early, not trusted.
+    let early = engine.step(&s[2].1, s[1].0 + 1).unwrap();
+    assert!(early.health.has(HEALTH_FRAME_EARLY) && !early.health.trusted());
+    let on_time = engine
+        .step(&s[3].1, s[1].0 + 1 + (s[3].0 - s[2].0))
+        .unwrap();
+    assert!(!on_time.health.has(HEALTH_FRAME_EARLY));
+    // The limit itself is accepted (with the gap flag).
+    let t = s[1].0 + 1 + (s[3].0 - s[2].0);
+    let late = engine.step(&s[4].1, t + MAX_SCAN_INTERVAL_NS).unwrap();
+    assert!(late.health.has(HEALTH_FRAME_GAP));
+}
+
+#[test]
+fn degenerate_scans_are_flagged() {
+    let s = scans();
+    let mut engine =
+        Engine::from_path(model("flight.onnx"), Sensor::FlashLunar.engine_config()).unwrap();
+    engine.step(&s[0].1, s[0].0).unwrap();
+    // One valid point among NaNs: used, flagged.
+    let mut one = vec![[f32::NAN; 3]; 100];
+    one[0] = s[1].1[0];
+    let single = engine.step(&one, s[1].0).unwrap();
+    assert_eq!(single.health.points_used, 1);
+    assert!(single.health.has(HEALTH_FEW_POINTS) && !single.health.trusted());
+    // Every point the same: nothing to register against, flagged.
+    let same = vec![s[2].1[0]; 1000];
+    let e = engine.step(&same, s[2].0).unwrap();
+    assert!(
+        e.health.has(HEALTH_FEW_POINTS) || !e.health.trusted(),
+        "{:?}",
+        e.health
+    );
+    assert!(
+        e.health.flags & (HEALTH_REFINE_FAILED | HEALTH_DEGENERATE) != 0,
+        "{:?}",
+        e.health
+    );
 }
 
 #[test]

@@ -51,11 +51,15 @@ pub enum Error {
     /// The model file's SHA-256 differs from the expected digest in the configuration: a
     /// corrupt or substituted model (nothing was created).
     ModelDigestMismatch = 17,
+    /// The scan's timestamp is `u64::MAX`, or more than the engine's `MAX_SCAN_INTERVAL_NS`
+    /// (60 s) after the previous accepted scan's: a clock jump, refused so that it cannot
+    /// lock the stream (nothing was projected; a reset starts a new sequence at any time).
+    TimeJump = 18,
 }
 
 impl Error {
     /// Every variant, in code order.
-    pub const ALL: [Error; 17] = [
+    pub const ALL: [Error; 18] = [
         Error::InvalidConfig,
         Error::BufferSize,
         Error::EmptyScan,
@@ -73,6 +77,7 @@ impl Error {
         Error::Panic,
         Error::OutOfMemory,
         Error::ModelDigestMismatch,
+        Error::TimeJump,
     ];
 
     /// The numeric status code (never 0, which means success at the C boundary).
@@ -105,6 +110,7 @@ impl Error {
             Error::Panic => c"internal panic caught at the C boundary",
             Error::OutOfMemory => c"out of memory at init",
             Error::ModelDigestMismatch => c"model SHA-256 differs from the expected digest",
+            Error::TimeJump => c"scan timestamp jumps more than 60 s ahead, or is the largest",
         }
     }
 

@@ -25,8 +25,9 @@ pub const HEALTH_FRAME_GAP: u32 = 1 << 1;
 /// The network's 3 × 3 rotation block was further from orthonormal than
 /// [`HEALTH_RESIDUAL_LIMIT`] before `so3` corrected it: the input is unlike the training data.
 pub const HEALTH_ROTATION_RESIDUAL: u32 = 1 << 2;
-/// Fewer than [`HEALTH_MIN_USED_FRACTION`] of the scan's points were used (non-finite or
-/// outside the projection window).
+/// Fewer than [`HEALTH_MIN_USED_FRACTION`] of the scan's points, or fewer than
+/// [`HEALTH_MIN_USED_POINTS`] points, were used (the rest non-finite or outside the
+/// projection window): for example a scan with a single valid point.
 pub const HEALTH_FEW_POINTS: u32 = 1 << 3;
 /// The range scale stepped between the two frames of this pair (`RangeScaled` only): the
 /// scan was projected twice. Informational.
@@ -54,6 +55,10 @@ pub const HEALTH_PRIOR_DISAGREES: u32 = 1 << 9;
 /// singular normal equations (`refine_status` says which). The network's pose stands,
 /// unverified. (Degenerate geometry has its own flag, [`HEALTH_DEGENERATE`].)
 pub const HEALTH_REFINE_FAILED: u32 = 1 << 10;
+/// The scan came less than half a nominal frame period after the previous one (a duplicated
+/// or mis-stamped frame, for example 1 ns later): the pair spans less motion than the
+/// network was trained on. Needs a known period.
+pub const HEALTH_FRAME_EARLY: u32 = 1 << 11;
 
 /// Rotation disagreement limit, degrees (about 5× the network's per-frame error).
 pub const HEALTH_DISAGREEMENT_DEG: f32 = 1.0;
@@ -67,6 +72,9 @@ pub const HEALTH_DISAGREEMENT_M: f32 = 0.05;
 pub const HEALTH_RESIDUAL_LIMIT: f32 = 0.1;
 /// The used fraction of points under which [`HEALTH_FEW_POINTS`] is raised.
 pub const HEALTH_MIN_USED_FRACTION: f32 = 0.25;
+/// The number of used points under which [`HEALTH_FEW_POINTS`] is raised whatever the
+/// fraction.
+pub const HEALTH_MIN_USED_POINTS: u32 = 32;
 
 /// Flags that mean "do not trust this estimate without another source".
 pub const HEALTH_UNTRUSTED: u32 = HEALTH_FRAME_GAP
@@ -75,7 +83,8 @@ pub const HEALTH_UNTRUSTED: u32 = HEALTH_FRAME_GAP
     | HEALTH_DEGENERATE
     | HEALTH_NETWORK_DISAGREES
     | HEALTH_PRIOR_DISAGREES
-    | HEALTH_REFINE_FAILED;
+    | HEALTH_REFINE_FAILED
+    | HEALTH_FRAME_EARLY;
 
 /// The health of one estimate. Plain data, `repr(C)`.
 #[derive(Copy, Clone, Debug, Default, PartialEq)]
@@ -123,7 +132,7 @@ impl Health {
     /// of `report`, the time since the previous scan `dt_ns` against the nominal frame period
     /// (`period_ns`, 0: unknown) times `max_frame_gap`, and `frames` accepted with this one.
     /// Flags: [`HEALTH_RESET`], [`HEALTH_FEW_POINTS`], [`HEALTH_SCALE_STEP`],
-    /// [`HEALTH_FRAME_GAP`].
+    /// [`HEALTH_FRAME_GAP`], [`HEALTH_FRAME_EARLY`].
     pub fn projected(
         report: &FrameReport,
         dt_ns: u64,
@@ -136,7 +145,9 @@ impl Health {
         if !report.pair_ready {
             flags |= HEALTH_RESET;
         }
-        if (stats.used as f32) < HEALTH_MIN_USED_FRACTION * stats.input as f32 {
+        let few = (stats.used as f32) < HEALTH_MIN_USED_FRACTION * stats.input as f32
+            || stats.used < HEALTH_MIN_USED_POINTS;
+        if few {
             flags |= HEALTH_FEW_POINTS;
         }
         if report.reprojected {
@@ -144,6 +155,9 @@ impl Health {
         }
         if period_ns > 0 && dt_ns as f64 > max_frame_gap as f64 * period_ns as f64 {
             flags |= HEALTH_FRAME_GAP;
+        }
+        if period_ns > 0 && report.pair_ready && dt_ns < period_ns / 2 {
+            flags |= HEALTH_FRAME_EARLY;
         }
         Health {
             flags,

@@ -50,6 +50,10 @@ pub enum Status {
     /// The model file's SHA-256 differs from the expected digest in the configuration: a
     /// corrupt or substituted model (nothing was created).
     ModelDigestMismatch = 17,
+    /// The scan's timestamp is `u64::MAX`, or more than the engine's `MAX_SCAN_INTERVAL_NS`
+    /// (60 s) after the previous accepted scan's: a clock jump, refused so that it cannot
+    /// lock the stream (nothing was projected; a reset starts a new sequence at any time).
+    TimeJump = 18,
 }
 
 impl From<Error> for Status {
@@ -72,6 +76,7 @@ impl From<Error> for Status {
             Error::Panic => Status::Panic,
             Error::OutOfMemory => Status::OutOfMemory,
             Error::ModelDigestMismatch => Status::ModelDigestMismatch,
+            Error::TimeJump => Status::TimeJump,
         }
     }
 }

@@ -49,6 +49,7 @@ pub use config::{EngineConfig, InitError};
 pub use estimate::{Estimate, StageTimes};
 pub use model::{ModelInfo, TranslationScale, CONTRACT_VERSION};
 pub use network::NetworkOutput;
+pub use stages::MAX_SCAN_INTERVAL_NS;
 
 /// The engine. Not `Sync`: one thread drives one engine; several engines may run on
 /// several threads.

@@ -11,8 +11,13 @@ use crate::error::Error;
 use crate::pose::{RawPose, RelativePose};
 use crate::refine::{Refined, Refiner};
 
+/// The longest time between two accepted scans of one sequence, ns (60 s): a later scan is a
+/// clock jump (`TimeJump`).
+pub const MAX_SCAN_INTERVAL_NS: u64 = 60_000_000_000;
+
 /// Stage 1, validate: a scan that is not empty, fits the capacity, and comes after the
-/// previous accepted one. Returns the time since that one, ns (0 on the first).
+/// previous accepted one, by at most [`MAX_SCAN_INTERVAL_NS`] (`u64::MAX` is never a time).
+/// Returns the time since that one, ns (0 on the first).
 pub(super) fn validate(
     points: &[[f32; 3]],
     t_ns: u64,
@@ -25,8 +30,12 @@ pub(super) fn validate(
     if points.len() > capacity {
         return Err(Error::ScanTooLarge);
     }
+    if t_ns == u64::MAX {
+        return Err(Error::TimeJump);
+    }
     match last_t_ns {
         Some(last) if t_ns <= last => Err(Error::TimeBackwards),
+        Some(last) if t_ns - last > MAX_SCAN_INTERVAL_NS => Err(Error::TimeJump),
         Some(last) => Ok(t_ns - last),
         None => Ok(0),
     }
