@@ -220,7 +220,6 @@ fn engine_config(cfg: &Config) -> Result<EngineConfig, InitError> {
             )))
         }
     }
-    ec.validate()?;
     Ok(ec)
 }
 

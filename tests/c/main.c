@@ -154,6 +154,42 @@ static void check_bad_input(lidarpose *lp, const float *good, size_t n, uint64_t
     CHECK_STATUS(lidarpose_push_scan_with_prior(lp, good, n, last_t + 1, nan_prior, &out),
                  LIDARPOSE_STATUS_INVALID_CONFIG);
     CHECK(same_estimate(&out, &sentinel), "output written on failure");
+    /* Clock jumps: refused, nothing written, the stream goes on (see the next scan). */
+    CHECK_STATUS(lidarpose_push_scan(lp, good, n, UINT64_MAX, &out), LIDARPOSE_STATUS_TIME_JUMP);
+    CHECK_STATUS(lidarpose_push_scan(lp, good, n, last_t + 60000000000ull + 1, &out),
+                 LIDARPOSE_STATUS_TIME_JUMP);
+    CHECK_ERROR_NAMES("t_ns");
+    CHECK(same_estimate(&out, &sentinel), "output written on failure");
+}
+
+/* After a reset: a scan 1 ns after the previous one, a scan with one valid point and a scan of
+   identical points are accepted and flagged untrusted, each with its own flag. */
+static void check_flagged_scans(lidarpose *lp, const float *good, size_t n) {
+    lidarpose_estimate est;
+    CHECK_STATUS(lidarpose_reset(lp), LIDARPOSE_STATUS_OK);
+    CHECK_STATUS(lidarpose_push_scan(lp, good, n, 1000, &est), LIDARPOSE_STATUS_OK);
+    CHECK_STATUS(lidarpose_push_scan(lp, good, n, 1001, &est), LIDARPOSE_STATUS_OK);
+    CHECK((est.health.flags & LIDARPOSE_HEALTH_FRAME_EARLY) != 0, "1 ns later: no FRAME_EARLY");
+    CHECK((est.health.flags & LIDARPOSE_HEALTH_UNTRUSTED) != 0, "1 ns later: trusted");
+    float *one = malloc(n * 3 * sizeof(float));
+    const float *mid = good + 3 * (n / 2); /* a point near the image centre, inside the window */
+    if (one) {
+        for (size_t i = 0; i < 3 * n; i++) {
+            one[i] = i < 3 ? mid[i] : NAN;
+        }
+        CHECK_STATUS(lidarpose_push_scan(lp, one, n, 500001001, &est), LIDARPOSE_STATUS_OK);
+        CHECK(est.health.points_used == 1 && est.health.points_used < LIDARPOSE_HEALTH_MIN_USED_POINTS,
+              "one valid point: %u used", (unsigned)est.health.points_used);
+        CHECK((est.health.flags & LIDARPOSE_HEALTH_FEW_POINTS) != 0, "one valid point: no FEW_POINTS");
+        for (size_t i = 3; i < 3 * n; i++) {
+            one[i] = mid[i % 3];
+        }
+        CHECK_STATUS(lidarpose_push_scan(lp, one, n, 1000001001, &est), LIDARPOSE_STATUS_OK);
+        CHECK((est.health.flags & (LIDARPOSE_HEALTH_REFINE_FAILED | LIDARPOSE_HEALTH_DEGENERATE)) != 0,
+              "identical points: refinement not flagged (flags %u)", (unsigned)est.health.flags);
+        CHECK((est.health.flags & LIDARPOSE_HEALTH_UNTRUSTED) != 0, "identical points: trusted");
+        free(one);
+    }
 }
 
 static void check_new_failures(const char *mismatched, const char *dir) {
@@ -323,6 +359,11 @@ int main(int argc, char **argv) {
         CHECK((est.health.flags & LIDARPOSE_HEALTH_RESET) != 0, "no reset flag after reset");
         CHECK(est.position[0] == 0.0 && est.position[1] == 0.0 && est.position[2] == 0.0,
               "W is not L(0) after reset");
+        free(xyz);
+    }
+    xyz = read_scan(dir, 1, &n);
+    if (xyz) {
+        check_flagged_scans(lp, xyz, n);
         free(xyz);
     }
     check_model_digest(lp, model, &cfg);

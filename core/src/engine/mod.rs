@@ -81,6 +81,11 @@ impl Engine {
     /// plan and a reused state, reserves the arena and runs one warm-up inference.
     pub fn new(bytes: &[u8], cfg: EngineConfig) -> Result<Engine, InitError> {
         cfg.validate()?;
+        Engine::with_valid_config(bytes, cfg)
+    }
+
+    /// [`Engine::new`] once `cfg` has passed [`EngineConfig::validate`].
+    fn with_valid_config(bytes: &[u8], cfg: EngineConfig) -> Result<Engine, InitError> {
         let digest = model::checked_digest(bytes, cfg.expected_sha256)?;
         let p = cfg.projection;
         let loaded = model::load(bytes, &p)?;
@@ -137,8 +142,10 @@ impl Engine {
         Ok(engine)
     }
 
-    /// [`Engine::new`] on the file at `path`.
+    /// [`Engine::new`] on the file at `path`. The configuration is checked before the file
+    /// is read, so a refusal names the field whatever the file.
     pub fn from_path(path: impl AsRef<Path>, cfg: EngineConfig) -> Result<Engine, InitError> {
+        cfg.validate()?;
         let path = path.as_ref();
         let bytes = std::fs::read(path).map_err(|e| {
             InitError::new(
@@ -146,7 +153,7 @@ impl Engine {
                 format!("cannot read {}: {e}", path.display()),
             )
         })?;
-        Engine::new(&bytes, cfg)
+        Engine::with_valid_config(&bytes, cfg)
     }
 
     /// What the model is.
