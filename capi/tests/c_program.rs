@@ -1,5 +1,7 @@
 //! Issue #5, must-shows 2 and 3: a real C program (tests/c/main.c), built with
-//! `gcc -std=c11 -Wall -Wextra -Werror` against include/lidarpose.h and liblidarpose.a, runs
+//! `gcc -std=c11 -Wall -Wextra -Werror` against include/lidarpose.h and the flight archive
+//! (capi/scripts/flight_archive.sh over liblidarpose.a, here with `--keep-debug`, linked
+//! with `-Wl,--fatal-warnings`; issue 17, finding 4, and capi/tests/archive.rs), runs
 //! a short simulated sequence from files and matches the Rust engine's poses, and refuses bad
 //! input with the documented statuses. It runs again under valgrind's memcheck
 //! (`--error-exitcode=1`, leaks checked), which must report no error. The header also
@@ -20,16 +22,15 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+mod common;
+use common::{root, run};
+
 const FRAMES: usize = 8;
 const VALGRIND_FRAMES: usize = 4;
 // Natively the C library and the Rust engine are the same code on the same CPU: bit-equal
 // poses. Under valgrind tract's SIMD kernels differ (see tests/c/main.c) by about 1e-5 in the
 // network's output, and the refinement's fixed six iterations, seeded there, end up to about
 // 1e-4 m apart on frames that move 15 m: 1e-3 m.
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
-}
 
 /// The static library built with this test binary. `cargo test` compiles it into
 /// target/<profile>/deps/ (beside this binary) and leaves the copy in target/<profile>/ to
@@ -39,6 +40,29 @@ fn static_library() -> PathBuf {
     exe.parent()
         .expect("target/<profile>/deps")
         .join("liblidarpose.a")
+}
+
+/// The flight archive, made from the static library by capi/scripts/flight_archive.sh (as
+/// integrators make it) into `dir`, with `--keep-debug`: the same object, symbols and stack
+/// note as the stripped archive (capi/tests/archive.rs checks that one), plus the line
+/// tables, without which valgrind sees no inlined frame and tests/c/tract_init.supp (which
+/// names one) no longer matches tract's known init report.
+fn flight_archive(dir: &Path) -> PathBuf {
+    let lib = static_library();
+    assert!(
+        lib.exists(),
+        "{} missing: cargo test builds it with this crate (crate-type staticlib)",
+        lib.display()
+    );
+    let out = dir.join("liblidarpose_flight_debug.a");
+    let (ok, text) = run(Command::new("bash")
+        .arg(root().join("capi/scripts/flight_archive.sh"))
+        .arg("--keep-debug")
+        .arg(&lib)
+        .arg(&out));
+    assert!(ok, "capi/scripts/flight_archive.sh failed:\n{text}");
+    print!("{text}");
+    out
 }
 
 /// The fixture: FRAMES scans of the first lunar test-split descent in the KITTI layout, and
@@ -88,34 +112,20 @@ fn write_fixture(dir: &Path) {
 }
 
 fn build_c_program(out: &Path) {
-    let lib = static_library();
-    assert!(
-        lib.exists(),
-        "{} missing: cargo test builds it with this crate (crate-type staticlib)",
-        lib.display()
-    );
-    let status = Command::new("gcc")
+    let lib = flight_archive(out.parent().expect("the program's directory"));
+    // --fatal-warnings: the link must be clean (no "missing .note.GNU-stack section implies
+    // executable stack", no clash with libgcc's builtins).
+    let (ok, text) = run(Command::new("gcc")
         .args(["-std=c11", "-Wall", "-Wextra", "-Werror", "-O1", "-g"])
         .arg("-I")
         .arg(root().join("include"))
         .arg(root().join("tests/c/main.c"))
         .arg(&lib)
+        .arg("-Wl,--fatal-warnings")
         .args(["-lpthread", "-ldl", "-lm", "-lrt", "-lgcc_s", "-lc"])
         .arg("-o")
-        .arg(out)
-        .status()
-        .expect("gcc runs");
-    assert!(status.success(), "the C program failed to build");
-}
-
-fn run(cmd: &mut Command) -> (bool, String) {
-    let out = cmd.output().expect("runs");
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    (out.status.success(), text)
+        .arg(out));
+    assert!(ok, "the C program failed to build:\n{text}");
 }
 
 #[test]

@@ -12,33 +12,14 @@ use lidarpose_core::health::{
 use lidarpose_core::profile::Sensor;
 use lidarpose_core::refine::RefineConfig;
 use lidarpose_core::{Engine, EngineConfig, Error, Normalization, ProjectionConfig};
-use lidarpose_std::sim::{Descent, Scenario};
 use nalgebra::{Matrix3, Rotation3, Vector3};
-use std::path::PathBuf;
-use std::sync::OnceLock;
 
-fn model(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../models")
-        .join(name)
-}
-
-fn model_bytes(name: &str) -> Vec<u8> {
-    std::fs::read(model(name)).expect("shipped model")
-}
+mod common;
+use common::{model, model_bytes};
 
 /// Twelve consecutive scans of the first lunar test-split descent, with their stamps.
 fn scans() -> &'static [(u64, Vec<[f32; 3]>)] {
-    static SCANS: OnceLock<Vec<(u64, Vec<[f32; 3]>)>> = OnceLock::new();
-    SCANS.get_or_init(|| {
-        Descent::new(Scenario::LunarDescent, 2, 200)
-            .expect("terrain")
-            .iter()
-            .skip(20)
-            .take(12)
-            .map(|f| (f.t_ns, f.xyz()))
-            .collect()
-    })
+    common::lunar_scans(12)
 }
 
 fn init_error(bytes: &[u8], cfg: EngineConfig) -> (Error, String) {

@@ -17,6 +17,7 @@ fn generate() -> String {
         .with_src(root.join("core/src/capi.rs"))
         .with_src(root.join("core/src/health.rs"))
         .with_src(root.join("core/src/capi/status.rs"))
+        .with_src(root.join("core/src/capi/memory.rs"))
         .with_src(root.join("core/src/profile.rs"))
         .generate()
         .expect("cbindgen generates the header");
@@ -61,6 +62,8 @@ fn header_declares_every_exported_function() {
         "lidarpose_status_str",
         "lidarpose_last_error",
         "lidarpose_model_digest",
+        "lidarpose_arena_bytes_needed",
+        "lidarpose_handle_arena",
     ] {
         assert!(
             header.contains(&format!("{f}(")),
@@ -71,6 +74,8 @@ fn header_declares_every_exported_function() {
         "lidarpose_estimate",
         "lidarpose_health",
         "LIDARPOSE_STATUS_ARENA_EXHAUSTED",
+        "LIDARPOSE_STATUS_TOO_MANY_HANDLES",
+        "lidarpose_arena_stats",
     ] {
         assert!(header.contains(t), "{t} missing from the header");
     }

@@ -29,7 +29,9 @@ use crate::health::Health;
 use crate::profile::Sensor;
 use crate::refine::RefineConfig;
 
+mod memory;
 mod status;
+pub use memory::{lidarpose_arena_bytes_needed, lidarpose_handle_arena, ArenaStats};
 pub use status::Status;
 
 /// The refinement (`lidarpose_config.refine`).
@@ -164,6 +166,14 @@ fn silence_panics() {
     ONCE.call_once(|| std::panic::set_hook(Box::new(|_| {})));
 }
 
+/// The first null of `args` (each a name and whether that pointer is null), refused: the
+/// status, and "`call`: NAME is null" for `lidarpose_last_error`. `None` when none is null.
+pub(crate) fn null_argument(call: &str, args: &[(&str, bool)]) -> Option<Status> {
+    args.iter()
+        .find(|(_, null)| *null)
+        .map(|(name, _)| refuse(Error::NullPointer, format_args!("{call}: {name} is null")))
+}
+
 fn guard(f: impl FnOnce() -> Status) -> Status {
     catch_unwind(AssertUnwindSafe(f)).unwrap_or(Status::Panic)
 }
@@ -283,18 +293,13 @@ pub unsafe extern "C" fn lidarpose_new(
 ) -> Status {
     silence_panics();
     let status = guard(|| {
-        if model_path.is_null() || config.is_null() || out.is_null() {
-            let which = if model_path.is_null() {
-                "model_path"
-            } else if config.is_null() {
-                "config"
-            } else {
-                "out"
-            };
-            return refuse(
-                Error::NullPointer,
-                format_args!("lidarpose_new: {which} is null"),
-            );
+        let args = [
+            ("model_path", model_path.is_null()),
+            ("config", config.is_null()),
+            ("out", out.is_null()),
+        ];
+        if let Some(refused) = null_argument("lidarpose_new", &args) {
+            return refused;
         }
         // SAFETY: non-null and NUL-terminated per the contract.
         let path = unsafe { CStr::from_ptr(model_path) };
@@ -385,18 +390,13 @@ pub unsafe extern "C" fn lidarpose_push_scan_with_prior(
     out: *mut CEstimate,
 ) -> Status {
     guard(|| {
-        if handle.is_null() || xyz.is_null() || out.is_null() {
-            let which = if handle.is_null() {
-                "handle"
-            } else if xyz.is_null() {
-                "xyz"
-            } else {
-                "out"
-            };
-            return refuse(
-                Error::NullPointer,
-                format_args!("push_scan: {which} is null"),
-            );
+        let args = [
+            ("handle", handle.is_null()),
+            ("xyz", xyz.is_null()),
+            ("out", out.is_null()),
+        ];
+        if let Some(refused) = null_argument("push_scan", &args) {
+            return refused;
         }
         let prior = if rotation_prior.is_null() {
             None
@@ -431,10 +431,13 @@ pub unsafe extern "C" fn lidarpose_push_scan_with_prior(
             Ok(Ok(e)) => e,
             Ok(Err(e)) => {
                 let capacity = h.engine.config().projection.max_points;
+                let a = h.engine.arena_stats().unwrap_or_default();
                 return refuse(
                     e,
                     format_args!(
-                        "push_scan: scan of {n} points (capacity {capacity}) at t_ns {t_ns}: {e}"
+                        "push_scan: scan of {n} points (capacity {capacity}) at t_ns {t_ns}: {e} \
+                         (frame arena {} bytes, high-water {})",
+                        a.capacity, a.high_water
                     ),
                 );
             }
@@ -496,12 +499,9 @@ pub unsafe extern "C" fn lidarpose_reset(handle: *mut Handle) -> Status {
 #[no_mangle]
 pub unsafe extern "C" fn lidarpose_model_digest(handle: *const Handle, out: *mut u8) -> Status {
     guard(|| {
-        if handle.is_null() || out.is_null() {
-            let which = if handle.is_null() { "handle" } else { "out" };
-            return refuse(
-                Error::NullPointer,
-                format_args!("model_digest: {which} is null"),
-            );
+        let args = [("handle", handle.is_null()), ("out", out.is_null())];
+        if let Some(refused) = null_argument("model_digest", &args) {
+            return refused;
         }
         // SAFETY: live handle per the contract.
         let digest = unsafe { &*handle }.engine.model_digest();

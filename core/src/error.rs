@@ -38,8 +38,10 @@ pub enum Error {
     ModelMismatch = 11,
     /// The runtime failed while running the network (the state is kept as before the frame).
     Inference = 12,
-    /// The frame arena ran out: the frame was served from the system allocator and its
-    /// result discarded; the state is kept as before the frame. Init with a larger arena.
+    /// The handle's frame arena is too small. At init (`lidarpose_new`'s warm-up inferences
+    /// run in it) nothing was created, and `last_error` gives the size the model and config
+    /// need (`lidarpose_arena_bytes_needed`). In a frame, the frame was served from the
+    /// system allocator and its result discarded; the state is kept as before the frame.
     ArenaExhausted = 13,
     /// A required pointer argument was null (C ABI).
     NullPointer = 14,
@@ -55,11 +57,14 @@ pub enum Error {
     /// (60 s) after the previous accepted scan's: a clock jump, refused so that it cannot
     /// lock the stream (nothing was projected; a reset starts a new sequence at any time).
     TimeJump = 18,
+    /// Every one of the process's 64 per-handle frame arenas (`MAX_ARENAS`) is held by a live
+    /// handle: free one first (nothing was created).
+    TooManyHandles = 19,
 }
 
 impl Error {
     /// Every variant, in code order.
-    pub const ALL: [Error; 18] = [
+    pub const ALL: [Error; 19] = [
         Error::InvalidConfig,
         Error::BufferSize,
         Error::EmptyScan,
@@ -78,6 +83,7 @@ impl Error {
         Error::OutOfMemory,
         Error::ModelDigestMismatch,
         Error::TimeJump,
+        Error::TooManyHandles,
     ];
 
     /// The numeric status code (never 0, which means success at the C boundary).
@@ -111,6 +117,7 @@ impl Error {
             Error::OutOfMemory => c"out of memory at init",
             Error::ModelDigestMismatch => c"model SHA-256 differs from the expected digest",
             Error::TimeJump => c"scan timestamp jumps more than 60 s ahead, or is the largest",
+            Error::TooManyHandles => c"every per-handle frame arena is in use",
         }
     }
 

@@ -60,6 +60,12 @@ pub const HEALTH_REFINE_FAILED: u32 = 1 << 10;
 /// network was trained on. Needs a known period.
 pub const HEALTH_FRAME_EARLY: u32 = 1 << 11;
 
+/// The refinement seeded by the caller's rotation prior was not applied or disagreed with
+/// the network, so it ran again from the network's seed, and that result was better
+/// supported by the scans: the prior was overruled (see the engine's refine stage). The
+/// final rotation is then usually [`HEALTH_PRIOR_DISAGREES`] too.
+pub const HEALTH_PRIOR_OVERRULED: u32 = 1 << 12;
+
 /// Rotation disagreement limit, degrees (about 5× the network's per-frame error).
 pub const HEALTH_DISAGREEMENT_DEG: f32 = 1.0;
 /// Translation disagreement limit, fraction of the frame's translation.
@@ -75,6 +81,16 @@ pub const HEALTH_MIN_USED_FRACTION: f32 = 0.25;
 /// The number of used points under which [`HEALTH_FEW_POINTS`] is raised whatever the
 /// fraction.
 pub const HEALTH_MIN_USED_POINTS: u32 = 32;
+
+/// Whether `refined` and the network's pose part beyond the limits of
+/// [`HEALTH_NETWORK_DISAGREES`]: more than [`HEALTH_DISAGREEMENT_DEG`] in rotation, or more
+/// than [`HEALTH_DISAGREEMENT_FRACTION`] · |T| + [`HEALTH_DISAGREEMENT_M`] in translation.
+pub fn disagrees(network: &RelativePose, refined: &RelativePose) -> bool {
+    let deg = angle_between_deg(&network.rotation, &refined.rotation);
+    let m = (network.translation - refined.translation).norm();
+    deg > HEALTH_DISAGREEMENT_DEG
+        || m > HEALTH_DISAGREEMENT_FRACTION * refined.translation.norm() + HEALTH_DISAGREEMENT_M
+}
 
 /// Flags that mean "do not trust this estimate without another source".
 pub const HEALTH_UNTRUSTED: u32 = HEALTH_FRAME_GAP
@@ -199,21 +215,26 @@ impl Health {
             return;
         }
         self.flags |= HEALTH_REFINED;
-        let deg = angle_between_deg(&network.rotation, &r.relative.rotation);
-        let m = (network.translation - r.relative.translation).norm();
-        self.refine_correction_deg = deg;
-        self.refine_correction_m = m;
-        let t = r.relative.translation.norm();
-        if deg > HEALTH_DISAGREEMENT_DEG
-            || m > HEALTH_DISAGREEMENT_FRACTION * t + HEALTH_DISAGREEMENT_M
-        {
+        self.refine_correction_deg = angle_between_deg(&network.rotation, &r.relative.rotation);
+        self.refine_correction_m = (network.translation - r.relative.translation).norm();
+        if disagrees(network, &r.relative) {
             self.flags |= HEALTH_NETWORK_DISAGREES;
         }
     }
 
-    /// The caller's rotation prior against the final rotation. Flag:
-    /// [`HEALTH_PRIOR_DISAGREES`] beyond [`HEALTH_DISAGREEMENT_DEG`].
-    pub fn record_prior(&mut self, prior: Option<&Rotation3<f32>>, rotation: &Rotation3<f32>) {
+    /// The caller's rotation prior against the final rotation. Flags:
+    /// [`HEALTH_PRIOR_DISAGREES`] beyond [`HEALTH_DISAGREEMENT_DEG`], and
+    /// [`HEALTH_PRIOR_OVERRULED`] when the refinement from the network's seed won over the
+    /// prior's (`overruled`).
+    pub fn record_prior(
+        &mut self,
+        prior: Option<&Rotation3<f32>>,
+        rotation: &Rotation3<f32>,
+        overruled: bool,
+    ) {
+        if overruled {
+            self.flags |= HEALTH_PRIOR_OVERRULED;
+        }
         if let Some(p) = prior {
             if angle_between_deg(p, rotation) > HEALTH_DISAGREEMENT_DEG {
                 self.flags |= HEALTH_PRIOR_DISAGREES;

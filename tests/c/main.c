@@ -286,6 +286,56 @@ static void check_model_digest(lidarpose *lp, const char *model, const lidarpose
     CHECK(refused == (lidarpose *)0x1, "handle written on a digest mismatch");
 }
 
+/* Memory per handle (issue #17, finding 3): the size a model and config need, refused at
+   init when the arena is smaller (with the size named), and each handle's own figures. */
+static void check_arena(const char *model, const char *dir, const lidarpose_config *base) {
+    uint64_t needed = 0;
+    CHECK_STATUS(lidarpose_arena_bytes_needed(NULL, base, &needed), LIDARPOSE_STATUS_NULL_POINTER);
+    CHECK_STATUS(lidarpose_arena_bytes_needed(model, NULL, &needed), LIDARPOSE_STATUS_NULL_POINTER);
+    CHECK_STATUS(lidarpose_arena_bytes_needed(model, base, NULL), LIDARPOSE_STATUS_NULL_POINTER);
+    CHECK_STATUS(lidarpose_arena_bytes_needed(model, base, &needed), LIDARPOSE_STATUS_OK);
+    /* arena_bytes 0 is the default, 32 MiB: the shipped model needs far less. */
+    CHECK(needed > 0 && needed < ((uint64_t)32 << 20), "arena_bytes_needed %llu",
+          (unsigned long long)needed);
+
+    lidarpose_config cfg = *base;
+    cfg.arena_bytes = needed / 4;
+    lidarpose *small = (lidarpose *)0x1;
+    CHECK_STATUS(lidarpose_new(model, &cfg, &small), LIDARPOSE_STATUS_ARENA_EXHAUSTED);
+    char named[64];
+    snprintf(named, sizeof named, "need %llu bytes", (unsigned long long)needed);
+    CHECK_ERROR_NAMES(named);
+    CHECK(small == (lidarpose *)0x1, "handle written on a too-small arena");
+
+    cfg.arena_bytes = needed;
+    lidarpose *lp = NULL;
+    CHECK_STATUS(lidarpose_new(model, &cfg, &lp), LIDARPOSE_STATUS_OK);
+    if (!lp) {
+        return;
+    }
+    lidarpose_arena_stats a = {0};
+    CHECK_STATUS(lidarpose_handle_arena(NULL, &a), LIDARPOSE_STATUS_NULL_POINTER);
+    CHECK_STATUS(lidarpose_handle_arena(lp, NULL), LIDARPOSE_STATUS_NULL_POINTER);
+    for (int k = 0; k < 4; k++) {
+        size_t n = 0;
+        float *xyz = read_scan(dir, k, &n);
+        if (!xyz) {
+            break;
+        }
+        lidarpose_estimate est;
+        CHECK_STATUS(lidarpose_push_scan(lp, xyz, n, 1000000000ull + 100000000ull * (uint64_t)k, &est),
+                     LIDARPOSE_STATUS_OK);
+        free(xyz);
+    }
+    CHECK_STATUS(lidarpose_handle_arena(lp, &a), LIDARPOSE_STATUS_OK);
+    CHECK(a.capacity == needed && a.high_water > 0 && a.high_water <= a.capacity && a.overflows == 0,
+          "handle arena: capacity %llu, high-water %llu, overflows %llu", (unsigned long long)a.capacity,
+          (unsigned long long)a.high_water, (unsigned long long)a.overflows);
+    printf("arena: needed %llu bytes, high-water after 4 frames %llu\n", (unsigned long long)needed,
+           (unsigned long long)a.high_water);
+    lidarpose_free(lp);
+}
+
 int main(int argc, char **argv) {
     if (argc != 6) {
         fprintf(stderr, "usage: %s MODEL MISMATCHED_MODEL FIXTURE_DIR FRAMES TOLERANCE\n", argv[0]);
@@ -368,6 +418,7 @@ int main(int argc, char **argv) {
     }
     check_model_digest(lp, model, &cfg);
     lidarpose_free(lp);
+    check_arena(model, dir, &cfg);
 
     if (failures) {
         fprintf(stderr, "%d checks failed\n", failures);

@@ -5,8 +5,8 @@
 //! valid point, a wrong rotation prior), each ending in its documented health state.
 
 use lidarpose_core::health::{
-    HEALTH_DEGENERATE, HEALTH_NETWORK_DISAGREES, HEALTH_PRIOR_DISAGREES, HEALTH_REFINED,
-    HEALTH_RESET,
+    HEALTH_DEGENERATE, HEALTH_NETWORK_DISAGREES, HEALTH_PRIOR_DISAGREES, HEALTH_PRIOR_OVERRULED,
+    HEALTH_REFINED, HEALTH_RESET, HEALTH_UNTRUSTED,
 };
 use lidarpose_core::profile::Sensor;
 use lidarpose_core::refine::RefineConfig;
@@ -298,4 +298,89 @@ fn a_rotation_prior_seeds_the_refinement_and_a_wrong_one_is_flagged() {
         "{:?}",
         right.health
     );
+}
+
+/// Issue #17, finding 6: a rotation prior wrong by 1, 2, 3 or 10° must not win silently.
+/// Before, a prior 2–3° off pulled the refinement to a pose about 15 m per frame off, and
+/// that pose was the output. Now the refinement from the prior's seed that parts from the
+/// network is run again from the network's seed and the better-supported result is kept: the
+/// output stays as accurate as without a prior, and the prior is flagged.
+#[test]
+fn a_wrong_rotation_prior_does_not_win() {
+    let d = first_test_descent();
+    let frames: Vec<_> = d.iter().take(13).collect();
+    let cfg = Scenario::LunarDescent.profile().engine_config();
+    let path = models_dir().join("flight.onnx");
+    // Per frame (1..13): |T − T_gt| in metres and the rotation error in degrees.
+    let errors = |off_deg: Option<f32>| -> Vec<(f64, f64, u32)> {
+        let mut engine = Engine::from_path(&path, cfg).expect("model");
+        engine
+            .step(&frames[0].xyz(), frames[0].t_ns)
+            .expect("reset frame");
+        (1..frames.len())
+            .map(|k| {
+                let gt = RelativePose::between(&frames[k - 1].w_t_l, &frames[k].w_t_l);
+                // A different axis each frame, so the error is not one lucky direction.
+                let axis = nalgebra::Unit::new_normalize(Vector3::new(
+                    (k as f32).cos(),
+                    (k as f32).sin(),
+                    0.3,
+                ));
+                let prior = off_deg
+                    .map(|deg| Rotation3::from_axis_angle(&axis, deg.to_radians()) * gt.rotation);
+                let est = engine
+                    .step_with_prior(&frames[k].xyz(), frames[k].t_ns, prior.as_ref())
+                    .expect("a good scan");
+                let dt = (est.relative.translation - gt.translation).norm() as f64;
+                let dr = (est.relative.rotation.inverse() * gt.rotation)
+                    .angle()
+                    .to_degrees() as f64;
+                (dt, dr, est.health.flags)
+            })
+            .collect()
+    };
+    let base = errors(None);
+    let worst = |e: &[(f64, f64, u32)]| {
+        e.iter()
+            .fold((0.0f64, 0.0f64), |(t, r), x| (t.max(x.0), r.max(x.1)))
+    };
+    let (base_t, base_r) = worst(&base);
+    println!("no prior: worst {base_t:.3} m, {base_r:.4}°");
+    for off in [0.0f32, 1.0, 2.0, 3.0, 10.0] {
+        let e = errors(Some(off));
+        let (t, r) = worst(&e);
+        let overruled = e
+            .iter()
+            .filter(|x| x.2 & HEALTH_PRIOR_OVERRULED != 0)
+            .count();
+        let flagged = e
+            .iter()
+            .filter(|x| x.2 & HEALTH_PRIOR_DISAGREES != 0)
+            .count();
+        println!(
+            "prior {off}° off: worst {t:.3} m, {r:.4}°; overruled {overruled}, flagged {flagged} of {}",
+            e.len()
+        );
+        // As accurate as without a prior (15 m per frame before, at 2–3°).
+        assert!(
+            t <= base_t.max(0.05) * 1.5,
+            "{off}°: {t} m against {base_t} m"
+        );
+        assert!(
+            r <= base_r.max(0.01) * 1.5,
+            "{off}°: {r}° against {base_r}°"
+        );
+        // The true rotation seeds the refinement alone; any wrong one is overruled.
+        let want = if off == 0.0 { 0 } else { e.len() };
+        assert_eq!(overruled, want, "{off}°: frames whose prior was overruled");
+        if off >= 2.0 {
+            // Beyond the 1° limit every frame says the prior was wrong.
+            assert_eq!(
+                flagged,
+                e.len(),
+                "{off}°: the prior is flagged on every frame"
+            );
+            assert!(e.iter().all(|x| x.2 & HEALTH_UNTRUSTED != 0));
+        }
+    }
 }

@@ -37,8 +37,10 @@ pub enum Status {
     ModelMismatch = 11,
     /// The runtime failed while running the network (the state is kept as before the frame).
     Inference = 12,
-    /// The frame arena ran out: the frame was served from the system allocator and its
-    /// result discarded; the state is kept as before the frame. Init with a larger arena.
+    /// The handle's frame arena is too small. At init (`lidarpose_new`'s warm-up inferences
+    /// run in it) nothing was created, and `last_error` gives the size the model and config
+    /// need (`lidarpose_arena_bytes_needed`). In a frame, the frame was served from the
+    /// system allocator and its result discarded; the state is kept as before the frame.
     ArenaExhausted = 13,
     /// A required pointer argument was null (C ABI).
     NullPointer = 14,
@@ -54,6 +56,9 @@ pub enum Status {
     /// (60 s) after the previous accepted scan's: a clock jump, refused so that it cannot
     /// lock the stream (nothing was projected; a reset starts a new sequence at any time).
     TimeJump = 18,
+    /// Every one of the process's 64 per-handle frame arenas (`MAX_ARENAS`) is held by a live
+    /// handle: free one first (nothing was created).
+    TooManyHandles = 19,
 }
 
 impl From<Error> for Status {
@@ -77,6 +82,7 @@ impl From<Error> for Status {
             Error::OutOfMemory => Status::OutOfMemory,
             Error::ModelDigestMismatch => Status::ModelDigestMismatch,
             Error::TimeJump => Status::TimeJump,
+            Error::TooManyHandles => Status::TooManyHandles,
         }
     }
 }

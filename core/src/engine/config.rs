@@ -83,6 +83,14 @@ impl EngineConfig {
         }
     }
 
+    /// This configuration with an arena of `bytes`.
+    pub fn with_arena(self, bytes: usize) -> Self {
+        EngineConfig {
+            arena_bytes: bytes,
+            ..self
+        }
+    }
+
     /// Checks what [`crate::engine::Engine::new`] needs before it touches the model or
     /// allocates: the capacity and arena ceilings, the projection and the gap factor. The
     /// detail names the field and its limit.

@@ -24,15 +24,16 @@
 //! projector pairs it with the last good scan).
 
 pub mod arena;
+mod budget;
 mod config;
 mod estimate;
 mod model;
 mod network;
 mod stages;
 
+use std::format;
 use std::path::Path;
 use std::vec::Vec;
-use std::{format, vec};
 
 use nalgebra::Rotation3;
 use tract_onnx::prelude::*;
@@ -42,6 +43,8 @@ use crate::health::{Health, HEALTH_ARENA_OFF};
 use crate::pose::{PoseAccumulator, RawPose, RelativePose};
 use crate::projection::Projector;
 use crate::refine::Refiner;
+use arena::{ArenaStats, HandleArena};
+use model::LoadedModel;
 use network::State;
 use stages::Clock;
 
@@ -67,6 +70,21 @@ pub struct Engine {
     last_t_ns: Option<u64>,
     frames: u64,
     digest: [u8; 32],
+    /// Last, so that it is dropped after every runtime block it serves.
+    arena: Option<HandleArena>,
+}
+
+impl Drop for Engine {
+    /// Gives the arena back whole: see [`budget::release_thread_cache`]. Only when the
+    /// arena holds blocks (after frames), so an engine fresh from init drops at no cost.
+    fn drop(&mut self) {
+        // Never while unwinding: a second panic there would abort the host.
+        if !std::thread::panicking() && self.arena_stats().is_some_and(|a| a.in_use > 0) {
+            if let Ok(blank) = crate::owned::filled(self.cfg.projection.pair_len(), 0.0f32) {
+                budget::release_thread_cache(self, &blank);
+            }
+        }
+    }
 }
 
 /// What a successful step changes, applied only once the whole frame has succeeded.
@@ -78,17 +96,44 @@ struct Commit {
 
 impl Engine {
     /// Loads the ONNX model in `bytes`, validates it against `cfg`, optimizes it, makes the
-    /// plan and a reused state, reserves the arena and runs one warm-up inference.
+    /// plan and a reused state, reserves the engine's frame arena and proves it by warm-up
+    /// inferences (see [`Engine::assemble`]).
     pub fn new(bytes: &[u8], cfg: EngineConfig) -> Result<Engine, InitError> {
         cfg.validate()?;
         Engine::with_valid_config(bytes, cfg)
     }
 
-    /// [`Engine::new`] once `cfg` has passed [`EngineConfig::validate`].
+    /// [`Engine::new`] once `cfg` has passed [`EngineConfig::validate`]. An arena too small
+    /// for the warm-up is refused with the size that would do ([`budget::needed`]).
     fn with_valid_config(bytes: &[u8], cfg: EngineConfig) -> Result<Engine, InitError> {
         let digest = model::checked_digest(bytes, cfg.expected_sha256)?;
+        let loaded = model::load(bytes, &cfg.projection)?;
+        match Engine::assemble(&loaded, digest, cfg) {
+            Err(e) if e.code == Error::ArenaExhausted => {
+                let needed = budget::needed(&loaded, digest, cfg)?;
+                Err(InitError::new(
+                    Error::ArenaExhausted,
+                    format!(
+                        "arena_bytes {} is too small for this model and configuration: its \
+                         frames need {needed} bytes (lidarpose_arena_bytes_needed)",
+                        cfg.arena_bytes
+                    ),
+                ))
+            }
+            other => other,
+        }
+    }
+
+    /// The engine over a loaded model: the reused state, the projector, the refiner and the
+    /// buffers, all allocated here and fallibly; then the frame arena of `cfg.arena_bytes`,
+    /// proven by [`budget::WARM_UPS_IN_ARENA`] inferences inside it (`ArenaExhausted` when
+    /// they do not fit).
+    fn assemble(
+        loaded: &LoadedModel,
+        digest: [u8; 32],
+        cfg: EngineConfig,
+    ) -> Result<Engine, InitError> {
         let p = cfg.projection;
-        let loaded = model::load(bytes, &p)?;
         let state = TypedSimpleState::new(&loaded.plan)
             .map_err(|e| InitError::new(Error::ModelMismatch, format!("no state: {e}")))?;
         let carried = network::zero_state(loaded.info.recurrent)
@@ -109,19 +154,25 @@ impl Engine {
                 format!("the extrinsic's buffer of {} points", p.max_points),
             )
         })?;
-        arena::reserve(cfg.arena_bytes).map_err(|e| {
+        let arena = HandleArena::new(cfg.arena_bytes).map_err(|e| {
             let why = match e {
-                Error::OutOfMemory => "the system refused it",
-                _ => "the arena has no region left to grow into",
+                Error::OutOfMemory => "the system refused it".into(),
+                _ => format!(
+                    "all {} frame arenas are held by live handles",
+                    arena::MAX_ARENAS
+                ),
             };
             InitError::new(
                 e,
-                format!("frame arena of {} bytes: {why}", cfg.arena_bytes),
+                format!(
+                    "frame arena of {} bytes (arena_bytes): {why}",
+                    cfg.arena_bytes
+                ),
             )
         })?;
         let mut engine = Engine {
             cfg,
-            info: loaded.info,
+            info: loaded.info.clone(),
             state,
             image_shape: [1, 1, 6 * p.plane_h, p.plane_w],
             carried,
@@ -132,13 +183,9 @@ impl Engine {
             last_t_ns: None,
             frames: 0,
             digest,
+            arena,
         };
-        // One inference on a blank pair: the runtime's lazy set-up happens here, at init,
-        // and any failure of the plan on real shapes shows now rather than at frame time.
-        let blank = vec![0.0f32; p.pair_len()];
-        engine
-            .infer(&blank)
-            .map_err(|e| InitError::new(e, "the warm-up inference failed"))?;
+        budget::warm_up(&mut engine)?;
         Ok(engine)
     }
 
@@ -171,6 +218,22 @@ impl Engine {
         self.digest
     }
 
+    /// This engine's frame arena: its capacity, high-water mark and overflows. `None` when
+    /// [`arena::FrameArena`] is not the global allocator.
+    pub fn arena_stats(&self) -> Option<ArenaStats> {
+        self.arena.as_ref().map(HandleArena::stats)
+    }
+
+    /// The frame-arena bytes that the model in `bytes` needs under `cfg` (whose
+    /// `arena_bytes` is ignored): measured by warm-up inferences in a generous arena, then
+    /// proven by an engine with that arena. See [`budget::needed`].
+    pub fn arena_bytes_needed(bytes: &[u8], cfg: EngineConfig) -> Result<usize, InitError> {
+        cfg.validate()?;
+        let digest = model::checked_digest(bytes, cfg.expected_sha256)?;
+        let loaded = model::load(bytes, &cfg.projection)?;
+        budget::needed(&loaded, digest, cfg)
+    }
+
     /// Forgets the sequence: zero LSTM state, empty projector ring, W reset. The next scan
     /// is a reset frame. No allocation.
     pub fn reset(&mut self) {
@@ -200,22 +263,22 @@ impl Engine {
         prior: Option<&Rotation3<f32>>,
     ) -> Result<Estimate, Error> {
         let clock = Clock::starting_at(std::time::Instant::now());
-        let before = arena::stats();
-        let scope = arena::FrameScope::enter();
+        let before = self.arena_stats();
+        let scope = self.arena.as_ref().map(HandleArena::enter);
         let result = self.step_in_scope(points, t_ns, clock, prior);
         drop(scope);
-        let after = arena::stats();
-        if after.overflows != before.overflows {
+        let after = self.arena_stats();
+        if after.map(|a| a.overflows) != before.map(|b| b.overflows) {
             // Served from the system: the result is good, the memory bound is not. Nothing
             // was committed (see `step_in_scope`), so the caller may retry with a reset.
             return Err(Error::ArenaExhausted);
         }
         let (mut estimate, commit) = result?;
         self.commit(commit);
-        if !after.installed {
-            estimate.health.flags |= HEALTH_ARENA_OFF;
+        match after {
+            Some(a) => estimate.health.arena_high_water = a.high_water as u64,
+            None => estimate.health.flags |= HEALTH_ARENA_OFF,
         }
-        estimate.health.arena_high_water = after.high_water as u64;
         Ok(estimate)
     }
 
@@ -262,7 +325,11 @@ impl Engine {
         let e = cfg.extrinsic.as_ref();
         let input = stages::model_frame_points(e.is_some(), points, &self.rotated)?;
         let model_prior = prior.map(|p| stages::rotation_to_model_frame(p, e));
-        let refined = stages::refine(&mut self.refiner, input, &network, model_prior.as_ref());
+        let refinement = stages::refine(&mut self.refiner, input, &network, model_prior.as_ref());
+        let (refined, prior_overruled) = match refinement {
+            Some((r, overruled)) => (Some(r), overruled),
+            None => (None, false),
+        };
         times.refine_ns = clock.lap();
 
         health.record_rotation_block(raw_pose.orthonormality_residual());
@@ -270,7 +337,7 @@ impl Engine {
             health.record_refinement(&network, r);
         }
         let relative = stages::to_sensor_frame(stages::chosen(network, refined.as_ref()), e);
-        health.record_prior(prior, &relative.rotation);
+        health.record_prior(prior, &relative.rotation, prior_overruled);
         times.so3_ns += clock.lap();
 
         let mut accumulator = self.accumulator;

@@ -118,21 +118,63 @@ pub(super) fn rotation_to_model_frame(
 /// scan's grid built into the refiner's spare half (the older one stays until commit), then,
 /// with the refinement on, the registration seeded by the network's pose, its rotation
 /// replaced by the caller's prior (model frame too) when one is given.
+///
+/// A wrong prior must not win silently (issue #17, finding 6). The rule: when the prior's
+/// rotation is more than [`PRIOR_SAME_SEED_DEG`] from the network's, or the refinement from
+/// the prior's seed is not applied, the refinement runs again from the network's own seed,
+/// and the better-supported of the two results is kept ([`better_supported`]). When the
+/// network's seed wins, the second value is true (`HEALTH_PRIOR_OVERRULED`). So a frame with
+/// a prior costs one refinement, or two when the prior and the network part. (A seed 1° off
+/// at the lunar range lands in a local minimum about 0.3° and 1 m from the truth, inside the
+/// disagreement limits, so agreement with the network is not enough to keep it.)
 pub(super) fn refine(
     refiner: &mut Refiner<std::vec::Vec<f32>>,
     points: &[[f32; 3]],
     network: &RelativePose,
     prior: Option<&Rotation3<f32>>,
-) -> Option<Refined> {
+) -> Option<(Refined, bool)> {
     refiner.prepare(points);
     if !refiner.enabled() {
         return None;
     }
-    let seed = RelativePose {
-        rotation: prior.copied().unwrap_or(network.rotation),
-        translation: network.translation,
+    let Some(prior) = prior else {
+        return Some((refiner.refine(network), false));
     };
-    Some(refiner.refine(&seed))
+    let from_prior = refiner.refine(&RelativePose {
+        rotation: *prior,
+        translation: network.translation,
+    });
+    if from_prior.applied()
+        && crate::so3::angle_between_deg(prior, &network.rotation) <= PRIOR_SAME_SEED_DEG
+    {
+        return Some((from_prior, false));
+    }
+    let from_network = refiner.refine(network);
+    Some(if better_supported(&from_network, &from_prior) {
+        (from_network, true)
+    } else {
+        (from_prior, false)
+    })
+}
+
+/// A prior within this angle of the network's rotation seeds the same registration: one
+/// refinement, from the prior's seed, is enough. About the refinement's capture radius at
+/// the lunar range, and 10× the network's per-frame rotation error.
+pub(super) const PRIOR_SAME_SEED_DEG: f32 = 0.1;
+
+/// Whether `a` is better supported by the scans than `b`: applied beats not applied; then
+/// the larger inlier fraction, when it is larger by more than 0.02 (a registration pulled
+/// off the overlap matches fewer cells); then the smaller residual.
+pub(super) fn better_supported(a: &Refined, b: &Refined) -> bool {
+    match (a.applied(), b.applied()) {
+        (true, false) => true,
+        (false, true) => false,
+        (false, false) => true,
+        (true, true) if (a.inlier_fraction - b.inlier_fraction).abs() > 0.02 => {
+            a.inlier_fraction > b.inlier_fraction
+        }
+        (true, true) => a.residual_m <= b.residual_m,
+    }
 }
 
 /// The pose a refinement leaves: the refined one when it was applied, else the network's.
@@ -157,5 +199,33 @@ impl Clock {
         let ns = now.saturating_duration_since(self.0).as_nanos();
         self.0 = now;
         u64::try_from(ns).unwrap_or(u64::MAX)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn result(applied: bool, inlier_fraction: f32, residual_m: f32) -> Refined {
+        Refined {
+            relative: RelativePose::identity(),
+            fallback: (!applied).then_some(crate::refine::Fallback::FewInliers),
+            residual_m,
+            inlier_fraction,
+            min_eigenvalue: 1.0,
+        }
+    }
+
+    #[test]
+    fn the_better_supported_result_is_applied_then_matches_more_then_fits_closer() {
+        let good = result(true, 0.95, 0.10);
+        assert!(better_supported(&good, &result(false, 0.99, 0.01)));
+        assert!(!better_supported(&result(false, 0.99, 0.01), &good));
+        // More inliers by over 0.02 wins whatever the residual (a pose pulled off the overlap).
+        assert!(better_supported(&good, &result(true, 0.90, 0.05)));
+        assert!(!better_supported(&result(true, 0.90, 0.05), &good));
+        // Within 0.02, the smaller residual wins, either way round.
+        assert!(better_supported(&good, &result(true, 0.94, 0.12)));
+        assert!(!better_supported(&result(true, 0.94, 0.12), &good));
     }
 }
