@@ -154,6 +154,19 @@ fn c_program_matches_the_rust_engine_and_refuses_bad_input() {
         "the C program failed:\n{text}"
     );
 
+    // Issue 17, finding 2: with the address space limited to 2 GiB, a 4 GiB arena (within
+    // the ceiling) is refused with LIDARPOSE_STATUS_OUT_OF_MEMORY instead of aborting.
+    let (ok, text) = run(Command::new("bash")
+        .arg("-c")
+        .arg("ulimit -v 2097152 && exec \"$0\" --out-of-memory \"$1\"")
+        .arg(&exe)
+        .arg(&model));
+    println!("{text}");
+    assert!(
+        ok && text.contains("refused with a status, then a handle made"),
+        "the out-of-memory run failed:\n{text}"
+    );
+
     let have_valgrind = Command::new("valgrind").arg("--version").output().is_ok();
     if !have_valgrind {
         assert!(

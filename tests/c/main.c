@@ -2,6 +2,7 @@
  * A C program against include/lidarpose.h and liblidarpose.a (issue #5, must-show 2 and 3).
  *
  *   lidarpose_c_check MODEL MISMATCHED_MODEL FIXTURE_DIR FRAMES TOLERANCE
+ *   lidarpose_c_check --out-of-memory MODEL      (under a limited address space)
  *
  * FIXTURE_DIR holds a short simulated sequence in the KITTI layout (velodyne/NNNNNN.bin:
  * float32 x, y, z, intensity; times.txt: seconds) and expected.txt, the Rust engine's
@@ -336,9 +337,36 @@ static void check_arena(const char *model, const char *dir, const lidarpose_conf
     lidarpose_free(lp);
 }
 
+/* Run with the address space limited (capi/tests/c_program.rs: ulimit -v): an arena the
+   system cannot give is LIDARPOSE_STATUS_OUT_OF_MEMORY with the field named, never an abort,
+   and the same process then makes a handle with an arena it can give. */
+static int check_out_of_memory(const char *model) {
+    lidarpose_config cfg;
+    lidarpose_config_default(LIDARPOSE_SENSOR_FLASH_LUNAR, &cfg);
+    cfg.arena_bytes = (uint64_t)4 << 30; /* the ceiling: valid, but over the limit */
+    lidarpose *lp = (lidarpose *)0x1;
+    CHECK_STATUS(lidarpose_new(model, &cfg, &lp), LIDARPOSE_STATUS_OUT_OF_MEMORY);
+    CHECK_ERROR_NAMES("arena_bytes");
+    CHECK(lp == (lidarpose *)0x1, "handle written on out-of-memory");
+    cfg.arena_bytes = 0; /* the default, 32 MiB */
+    lp = NULL;
+    CHECK_STATUS(lidarpose_new(model, &cfg, &lp), LIDARPOSE_STATUS_OK);
+    lidarpose_free(lp);
+    if (failures) {
+        fprintf(stderr, "%d checks failed\n", failures);
+        return 1;
+    }
+    printf("out of memory: refused with a status, then a handle made\n");
+    return 0;
+}
+
 int main(int argc, char **argv) {
+    if (argc == 3 && strcmp(argv[1], "--out-of-memory") == 0) {
+        return check_out_of_memory(argv[2]);
+    }
     if (argc != 6) {
-        fprintf(stderr, "usage: %s MODEL MISMATCHED_MODEL FIXTURE_DIR FRAMES TOLERANCE\n", argv[0]);
+        fprintf(stderr, "usage: %s MODEL MISMATCHED_MODEL FIXTURE_DIR FRAMES TOLERANCE\n"
+                        "       %s --out-of-memory MODEL\n", argv[0], argv[0]);
         return 2;
     }
     const char *model = argv[1], *mismatched = argv[2], *dir = argv[3];
