@@ -167,9 +167,10 @@ pub(crate) fn load(bytes: &[u8], projection: &ProjectionConfig) -> Result<Loaded
         }
     }
     keep_generic_kernels();
+    // `into_optimized` declutters first (tract-core's `TypedModel::into_optimized`): a
+    // separate `into_decluttered` before it ran the declutter passes twice (0.2 s of init).
     typed = typed
-        .into_decluttered()
-        .and_then(|m| m.into_optimized())
+        .into_optimized()
         .map_err(|e| mismatch(format!("the graph does not optimize: {e}")))?;
     let plan =
         TypedSimplePlan::new(typed).map_err(|e| mismatch(format!("no execution plan: {e}")))?;
