@@ -8,6 +8,12 @@
 //! `G_T_L(k) = G_T_L(0) · W_T_L(k)` with `G_T_L(0)` the ground-truth pose associated with the
 //! first estimate (the command says which it wrote). Ctrl-C stops at the
 //! next scan and the outputs are finished as at the end of the input.
+//!
+//! An input error that the source can go on past (an MCAP message that cannot be decoded, a
+//! cloud file of a folder that cannot be read) is reported, skipped and counted (in the
+//! printed summary and in `metrics.json`), unless `--stop-on-error` asks to end the replay
+//! there. An error that ends the input (a truncated or corrupt MCAP container) ends the
+//! replay: the outputs hold every scan before it and the command fails (exit status 1).
 
 use crate::common::{bar, shipped_model};
 use clap::{Args, ValueEnum};
@@ -16,7 +22,7 @@ use lidarpose_core::refine::RefineConfig;
 use lidarpose_core::so3::rotation_from_rpy;
 use lidarpose_core::{Engine, EngineConfig};
 use lidarpose_std::io::{read_tum, TumWriter};
-use lidarpose_std::replay::{run, Estimator, Recorder, ReplayStats, Source};
+use lidarpose_std::replay::{run, Estimator, OnBadInput, Progress, Recorder, ReplayStats, Source};
 use lidarpose_verify::accuracy::{accuracy, associate, PoseTrack};
 use lidarpose_verify::health::HealthCounts;
 use nalgebra::Isometry3;
@@ -91,6 +97,10 @@ pub struct ReplayArgs {
     /// Also record the input scans in estimates.mcap.
     #[arg(long)]
     clouds: bool,
+    /// End the replay at the first input error (an undecodable MCAP message, an unreadable
+    /// cloud file), with exit status 1, instead of skipping and counting it.
+    #[arg(long)]
+    stop_on_error: bool,
     /// Output folder.
     #[arg(long)]
     out: PathBuf,
@@ -146,11 +156,13 @@ fn engine_config(args: &ReplayArgs) -> EngineConfig {
 }
 
 /// Steps `estimator` through the scans of `source` into `recorder` until the input ends or
-/// Ctrl-C; returns the driver's counts and the messages written.
+/// Ctrl-C; returns the driver's counts (the skipped errors of the ground-truth reading after
+/// the last scan included) and the messages written.
 fn step_through(
     source: &mut Source,
     estimator: &mut EngineEstimator,
     mut recorder: Recorder,
+    on_bad_input: OnBadInput,
 ) -> Result<(ReplayStats, u64), String> {
     let stop = Arc::new(AtomicBool::new(false));
     let flag = Arc::clone(&stop);
@@ -162,16 +174,22 @@ fn step_through(
         estimator,
         &mut recorder,
         &stop,
-        |n| progress.set_position(n as u64),
-        |k, why| progress.println(format!("scan {k} refused: {why}")),
+        on_bad_input,
+        |event| match event {
+            Progress::Scan(n) => progress.set_position(n as u64),
+            Progress::Refused { index, why } => {
+                progress.println(format!("scan {index} refused: {why}"))
+            }
+            Progress::Skipped(e) => progress.println(format!("skipped: {e}")),
+        },
     );
     progress.finish_and_clear();
     // The outputs are finished whatever happened above.
     let finished = recorder.finish();
-    let stats = stats.map_err(|e| e.to_string())?;
+    let mut stats = stats.map_err(|e| e.to_string())?;
     let messages = finished.map_err(|e| e.to_string())?;
-    if !stats.stopped {
-        source.drain_truth();
+    if !stats.stopped && stats.input_error.is_none() {
+        stats.skipped += source.drain_truth(on_bad_input);
     }
     Ok((stats, messages))
 }
@@ -197,11 +215,17 @@ pub fn replay(args: ReplayArgs) -> Result<(), String> {
         engine,
         health: HealthCounts::default(),
     };
-    let (stats, messages) = step_through(&mut source, &mut estimator, recorder)?;
+    let on_bad_input = if args.stop_on_error {
+        OnBadInput::Stop
+    } else {
+        OnBadInput::Skip
+    };
+    let (stats, messages) = step_through(&mut source, &mut estimator, recorder, on_bad_input)?;
     println!(
-        "{} scans, {} refused{}{}",
+        "{} scans, {} refused, {} input errors skipped{}{}",
         stats.scans,
         stats.refused,
+        stats.skipped,
         if stats.stopped {
             ", stopped by Ctrl-C"
         } else {
@@ -272,6 +296,7 @@ fn score(
         "model": model.display().to_string(),
         "scans": stats.scans,
         "refused": stats.refused,
+        "skipped": stats.skipped,
         "refined": health.refined,
         "untrusted": health.untrusted,
         "degenerate": health.degenerate,

@@ -6,7 +6,13 @@
 //! ```
 //!
 //! With `shared/data/scans` beside the repository, a 256-point slice of a real scan is added
-//! to each corpus too.
+//! to each cloud corpus too; with `shared/data/trajectories`, the first lines of real TUM
+//! trajectories join the `tum` corpus.
+
+// Seeds of the MCAP, trajectory, KITTI .bin and CSV targets (a subfolder, so that cargo does
+// not take it for an example of its own).
+#[path = "make_seeds/more.rs"]
+mod seeds_more;
 
 use lidarpose_std::io::cloud::{encode_pcd, encode_ply, read_pcd, Cloud, PcdEncoding, PlyEncoding};
 use lidarpose_std::io::PointCloud2Msg;
@@ -106,5 +112,7 @@ fn main() {
         "no_intensity.cdr".to_string(),
         &msg.encode().unwrap(),
     );
+    let clouds: Vec<(&str, &Cloud)> = clouds.into_iter().collect();
+    seeds_more::write_all(&corpus, &clouds, &write);
     println!("seeds written under {}", corpus.display());
 }

@@ -1163,3 +1163,85 @@ fn reader_can_move_to_another_thread() {
     send::<McapReader>();
     send::<McapItem>();
 }
+
+// ---------------------------------------------------------------- replay past bad messages
+
+/// A replay estimator that needs no model: the pose of each scan is a translation of its
+/// stamp, in seconds, along x.
+struct StampEstimator;
+
+impl lidarpose_std::replay::Estimator for StampEstimator {
+    fn step(&mut self, _points: &[[f32; 3]], t_ns: u64) -> Result<Isometry3<f64>, String> {
+        Ok(Isometry3::translation(t_ns as f64 * 1e-9, 0.0, 0.0))
+    }
+}
+
+#[test]
+fn replay_skips_and_counts_an_undecodable_message_unless_asked_to_stop() {
+    use lidarpose_std::io::read_tum;
+    use lidarpose_std::replay::{run, OnBadInput, Progress, Source};
+    use std::sync::atomic::AtomicBool;
+
+    let dir = scratch("replay_skip");
+    let input = dir.join("bad_middle.mcap");
+    let cloud = |stamp_ns| {
+        PointCloud2Msg::from_xyzi(stamp_ns, "lidar", &points(5, 1.0))
+            .unwrap()
+            .encode()
+            .unwrap()
+    };
+    let mut bad = cloud(2_000_000_000);
+    bad.truncate(bad.len() - 9);
+    write_raw(
+        &input,
+        WriteOptions::new(),
+        &[
+            ("/points", POINTCLOUD2_TYPE, 1, cloud(1_000_000_000)),
+            ("/points", POINTCLOUD2_TYPE, 2, bad),
+            ("/points", POINTCLOUD2_TYPE, 3, cloud(3_000_000_000)),
+        ],
+    );
+    for (on_bad, stamps) in [
+        (OnBadInput::Skip, vec![1.0, 3.0]),
+        (OnBadInput::Stop, vec![1.0]),
+    ] {
+        let mut source = Source::open(&input, None, 100_000_000).unwrap();
+        let (tum, out) = (dir.join("poses_tum.txt"), dir.join("estimates.mcap"));
+        let mut recorder = Recorder::create(&tum, &out, false).unwrap();
+        let mut reported = Vec::new();
+        let stats = run(
+            &mut source,
+            &mut StampEstimator,
+            &mut recorder,
+            &AtomicBool::new(false),
+            on_bad,
+            |event| {
+                if let Progress::Skipped(e) = event {
+                    reported.push(e.to_string());
+                }
+            },
+        )
+        .unwrap();
+        recorder.finish().unwrap();
+        assert_eq!(stats.scans, stamps.len(), "{on_bad:?}");
+        match on_bad {
+            OnBadInput::Skip => {
+                assert_eq!((stats.skipped, stats.input_error.as_deref()), (1, None));
+                assert_eq!(reported.len(), 1);
+                assert!(reported[0].contains("log time 2 ns"), "{}", reported[0]);
+            }
+            OnBadInput::Stop => {
+                assert_eq!(stats.skipped, 0);
+                assert!(reported.is_empty());
+                let e = stats.input_error.as_deref().expect("the replay stopped");
+                assert!(e.contains("/points") && e.contains("log time 2 ns"), "{e}");
+            }
+        }
+        // The outputs are whole: the TUM file holds the scans before (and, skipping, after)
+        // the bad one; the MCAP is finished.
+        let got: Vec<f64> = read_tum(&tum).unwrap().iter().map(|(t, _)| *t).collect();
+        assert_eq!(got, stamps, "{on_bad:?}");
+        let (_, summary) = read_ok(&out);
+        assert_eq!(summary.items(ItemKind::Pose) as usize, 2 * stamps.len());
+    }
+}

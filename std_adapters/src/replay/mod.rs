@@ -10,6 +10,6 @@ pub mod driver;
 pub mod record;
 pub mod source;
 
-pub use driver::{run, Estimator, ReplayStats};
+pub use driver::{run, Estimator, OnBadInput, Progress, ReplayStats};
 pub use record::Recorder;
 pub use source::{ScanFrame, Source, TruthPose};

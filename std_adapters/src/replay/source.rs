@@ -11,6 +11,7 @@
 //!   `times.txt` beside them (one line per file, seconds), else from the nominal period (file
 //!   names are not read as times: their units cannot be known).
 
+use super::OnBadInput;
 use crate::io::cloud::{read_cloud, CloudFormat};
 use crate::io::{read_times, IoError, KittiSequence, McapItem, McapReader};
 use nalgebra::Isometry3;
@@ -144,8 +145,10 @@ impl Source {
         &self.truth
     }
 
-    /// The next scan, `None` at the end. An error ends the source (MCAP: after every scan
-    /// before the damage was delivered).
+    /// The next scan, `None` at the end. After an `Err`, [`Source::goes_on_after_error`] says
+    /// whether later scans can still be read (a message or a file that cannot be decoded) or
+    /// the source has ended (MCAP: a damaged container, after every scan before the damage
+    /// was delivered).
     pub fn next_scan(&mut self) -> Option<Result<ScanFrame, IoError>> {
         let index = self.index;
         let frame = match &mut self.kind {
@@ -224,9 +227,35 @@ impl Source {
         Some(Ok(frame))
     }
 
-    /// Reads the rest of an MCAP source for ground truth after the last scan.
-    pub fn drain_truth(&mut self) {
-        while let Some(Ok(_)) = self.next_scan() {}
+    /// After [`Source::next_scan`] gave an `Err`: whether the source can go on past it. MCAP:
+    /// the error was one message's (the reader goes on), not the container's. Folders: always
+    /// (each scan is a file of its own).
+    pub fn goes_on_after_error(&self) -> bool {
+        match &self.kind {
+            Kind::Mcap { reader, .. } => !reader.is_finished(),
+            Kind::Kitti { .. } | Kind::Files { .. } => true,
+        }
+    }
+
+    /// Reads the rest of an MCAP source for ground truth after the last scan. Errors the
+    /// source can go on past are skipped with [`OnBadInput::Skip`] and end the reading with
+    /// [`OnBadInput::Stop`]; returns how many were skipped.
+    pub fn drain_truth(&mut self, on_bad_input: OnBadInput) -> usize {
+        // A folder's ground truth is known from the start: nothing to read (scans are slow).
+        if !matches!(self.kind, Kind::Mcap { .. }) {
+            return 0;
+        }
+        let mut skipped = 0;
+        loop {
+            match self.next_scan() {
+                None => return skipped,
+                Some(Ok(_)) => {}
+                Some(Err(_)) if on_bad_input == OnBadInput::Skip && self.goes_on_after_error() => {
+                    skipped += 1
+                }
+                Some(Err(_)) => return skipped,
+            }
+        }
     }
 }
 

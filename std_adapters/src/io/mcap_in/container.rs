@@ -1,23 +1,20 @@
 //! The container walk: [`McapReader`] reads the top-level records itself, so that it knows
-//! the byte offset of each, hands each chunk as it is read to a `mcap::sans_io::LinearReader`
-//! of its own (decompression, and the chunk's CRC checked before any of its messages is
+//! the byte offset of each, hands each chunk to a [`ChunkRead`] (its header checked against
+//! the limits, decompression, and the whole chunk checked before any of its messages is
 //! delivered), skips by seeking what is not needed (indexes, attachments, metadata, the
 //! summary section), and turns what goes wrong into the container errors of the
 //! [module docs](super). The schema, channel and message records it finds go to
-//! [`Messages`].
+//! [`Messages`]. Every length it reads is checked against the bytes that remain in the file
+//! before anything is allocated for it.
 
+use super::chunk::{ChunkHeader, ChunkRead, ChunkStep, RECORD_PREFIX};
 use super::messages::Messages;
-use super::{chain, McapItem, McapReaderOptions, McapSummary};
+use super::{chain, lengths, McapItem, McapReaderOptions, McapSummary};
 use crate::io::IoError;
 use mcap::records::{op, Record};
-use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
-use mcap::McapError;
 use std::fs::File;
 use std::io::{BufReader, Read};
 use std::path::{Path, PathBuf};
-
-/// Opcode and length that start every record.
-const RECORD_PREFIX: u64 = 9;
 
 /// Streams an MCAP file's clouds and poses; see the [module docs](super) for what is decoded
 /// and for the error rules.
@@ -47,6 +44,8 @@ pub struct McapReader {
     /// Body of the current top-level record.
     buf: Vec<u8>,
     max_record: usize,
+    /// `McapReaderOptions::max_compression_ratio`.
+    max_ratio: u32,
     messages: Messages,
     /// Set once the iteration has ended (end magic or a container error).
     done: bool,
@@ -63,15 +62,6 @@ enum Section {
     EndMagic,
 }
 
-/// A chunk being fed, as it is read from the file, to its own linear reader.
-struct ChunkRead {
-    reader: LinearReader,
-    /// Offset of the chunk record.
-    start: u64,
-    /// Bytes of the chunk record not yet handed to `reader`.
-    left: u64,
-}
-
 impl McapReader {
     /// Opens `path` with the default options. Fails if the file cannot be opened or does not
     /// start with the MCAP magic and a header record.
@@ -85,13 +75,18 @@ impl McapReader {
         let file_len = file.metadata().map_err(|e| IoError::io(path, e))?.len();
         let mut reader = McapReader {
             path: path.to_path_buf(),
-            file: BufReader::with_capacity(1 << 16, file),
+            // No larger than the file: a small file costs no 64 KiB buffer.
+            file: BufReader::with_capacity(
+                usize::try_from(file_len).map_or(1 << 16, |n| n.min(1 << 16)),
+                file,
+            ),
             file_len,
             pos: 0,
             section: Section::Data,
             chunk: None,
             buf: Vec::new(),
             max_record: options.max_record_bytes,
+            max_ratio: options.max_compression_ratio,
             messages: Messages::new(path, options.topics),
             done: false,
         };
@@ -107,6 +102,13 @@ impl McapReader {
     /// Counts so far (complete once the iterator has returned `None`).
     pub fn summary(&self) -> &McapSummary {
         &self.messages.summary
+    }
+
+    /// Whether the iterator has nothing more to yield: it has returned, or is about to
+    /// return, `None`. After an `Err` item, `false` means that the error was one message's
+    /// and reading goes on; `true` that it ended the iteration (a container error).
+    pub fn is_finished(&self) -> bool {
+        self.done && self.messages.pending.is_empty()
     }
 
     fn corrupt(&self, offset: u64, msg: impl std::fmt::Display) -> IoError {
@@ -175,6 +177,10 @@ impl McapReader {
             ));
         }
         self.read_buf(len, magic_len)?;
+        // The `mcap` parser trusts the strings' lengths: check them first.
+        if let Err(e) = lengths::check(opcode, &self.buf) {
+            return Err(self.corrupt(magic_len, format!("bad header record: {e}")));
+        }
         match mcap::parse_record(opcode, &self.buf) {
             Ok(Record::Header(h)) => {
                 self.messages.summary.profile = h.profile;
@@ -239,23 +245,7 @@ impl McapReader {
         match (self.section, opcode) {
             (_, 0) => Err(self.corrupt(start, "opcode 0x00 is not a record: corrupt data")),
             (Section::Data, op::CHUNK) => {
-                let mut reader = LinearReader::new_with_options(
-                    LinearReaderOptions::default()
-                        .with_skip_start_magic(true)
-                        .with_skip_end_magic(true)
-                        .with_prevalidate_chunk_crcs(true)
-                        .with_record_length_limit(self.max_record),
-                );
-                // The opcode and length are already read: hand them over first.
-                let prefix = reader.insert(RECORD_PREFIX as usize);
-                prefix[0] = opcode;
-                prefix[1..].copy_from_slice(&len.to_le_bytes());
-                reader.notify_read(RECORD_PREFIX as usize);
-                self.chunk = Some(ChunkRead {
-                    reader,
-                    start,
-                    left: len,
-                });
+                self.chunk = Some(self.chunk_start(start, opcode, len)?);
                 Ok(())
             }
             (Section::Data, op::SCHEMA | op::CHANNEL | op::MESSAGE) => {
@@ -300,8 +290,37 @@ impl McapReader {
         Ok(())
     }
 
-    /// Moves the current chunk on to its next record, queueing what it yields; drops the chunk
-    /// once it is read whole.
+    /// Reads and checks the header of the chunk record at `start` (`len` bytes after its
+    /// opcode and length): every length in it must fit in the record before the chunk is
+    /// read further.
+    fn chunk_start(&mut self, start: u64, opcode: u8, len: u64) -> Result<ChunkRead, IoError> {
+        let fixed = ChunkHeader::FIXED_LEN - RECORD_PREFIX;
+        if len < fixed + 8 {
+            return Err(self.corrupt(
+                start,
+                format!("chunk record of {len} bytes is too short for a chunk header"),
+            ));
+        }
+        let mut head = Vec::with_capacity(ChunkHeader::FIXED_LEN as usize + 16);
+        head.push(opcode);
+        head.extend_from_slice(&len.to_le_bytes());
+        self.read_buf(fixed, start)?;
+        head.extend_from_slice(&self.buf);
+        let header_len = ChunkHeader::header_len(&head, len).map_err(|m| self.corrupt(start, m))?;
+        self.read_buf(header_len - head.len() as u64, start)?;
+        head.extend_from_slice(&self.buf);
+        let header = ChunkHeader::parse(head, len).map_err(|m| self.corrupt(start, m))?;
+        ChunkRead::new(
+            &self.path,
+            start,
+            len,
+            header,
+            (self.max_record, self.max_ratio),
+        )
+    }
+
+    /// Moves the current chunk on by one record (staging it, or handing it on once the chunk
+    /// is whole); drops the chunk once every record was handed on.
     fn step_chunk(&mut self) -> Result<(), IoError> {
         let McapReader {
             path,
@@ -314,46 +333,10 @@ impl McapReader {
         let Some(chunk) = slot.as_mut() else {
             return Ok(());
         };
-        let start = chunk.start;
-        loop {
-            match chunk.reader.next_event() {
-                None => {
-                    messages.summary.chunks += 1;
-                    *slot = None;
-                    return Ok(());
-                }
-                Some(Err(e)) => return Err(chunk_error(path, start, *max_record, &e)),
-                Some(Ok(LinearReadEvent::ReadRequest(n))) => {
-                    if chunk.left == 0 {
-                        // The whole chunk record is in: say so. The reader then ends cleanly
-                        // only if the chunk's own lengths agree with the record's.
-                        chunk.reader.notify_read(0);
-                        continue;
-                    }
-                    let want = usize::try_from(chunk.left).map_or(n, |left| n.clamp(1, left));
-                    let dst = chunk.reader.insert(want);
-                    let got = loop {
-                        match file.read(dst) {
-                            Ok(got) => break got,
-                            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-                            Err(e) => return Err(IoError::io(path, e)),
-                        }
-                    };
-                    if got == 0 {
-                        return Err(IoError::corrupt(
-                            path,
-                            start,
-                            "the file ended inside this chunk while being read (did it shrink?)",
-                        ));
-                    }
-                    chunk.reader.notify_read(got);
-                    chunk.left -= got as u64;
-                }
-                Some(Ok(LinearReadEvent::Record { opcode, data })) => {
-                    return messages.record(opcode, data, start, true);
-                }
-            }
+        if let ChunkStep::Done = chunk.step(path, file, messages, *max_record)? {
+            *slot = None;
         }
+        Ok(())
     }
 }
 
@@ -384,21 +367,3 @@ impl Iterator for McapReader {
 }
 
 impl std::iter::FusedIterator for McapReader {}
-
-/// The [`IoError`] for an error of the `mcap` crate inside the chunk at byte `start`.
-fn chunk_error(path: &Path, start: u64, limit: usize, e: &McapError) -> IoError {
-    match e {
-        McapError::UnsupportedCompression(name) => IoError::unsupported(
-            path,
-            format!("chunk at byte {start}: compression `{name}` is not supported"),
-        ),
-        McapError::ChunkTooLarge(_) | McapError::RecordTooLarge { .. } => IoError::unsupported(
-            path,
-            format!(
-                "chunk at byte {start}: {e}: corrupt, or over the limit of {limit} bytes \
-                 (McapReaderOptions::max_record_bytes)"
-            ),
-        ),
-        e => IoError::corrupt(path, start, format!("bad chunk: {}", chain(e))),
-    }
-}

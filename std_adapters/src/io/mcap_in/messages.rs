@@ -4,7 +4,7 @@
 //! yielded. Everything between the container walk and the decoding, with no I/O.
 
 use super::decode::{decode, MsgType};
-use super::{chain, McapItem, McapSummary, TopicSummary};
+use super::{chain, lengths, ItemKind, McapItem, McapSummary, TopicSummary};
 use crate::io::IoError;
 use mcap::records::{op, Record};
 use std::collections::{BTreeSet, HashMap, VecDeque};
@@ -64,14 +64,14 @@ impl Messages {
             op::MESSAGE => "message",
             _ => return Ok(()),
         };
-        let record = mcap::parse_record(opcode, body).map_err(|e| {
+        let bad = |msg: String| {
             let place = if in_chunk { " in this chunk" } else { "" };
-            IoError::corrupt(
-                &self.path,
-                at,
-                format!("bad {what} record{place}: {}", chain(&e)),
-            )
-        })?;
+            IoError::corrupt(&self.path, at, format!("bad {what} record{place}: {msg}"))
+        };
+        // The `mcap` parser reserves what a length prefix claims before it checks it against
+        // the record: check every prefix first.
+        lengths::check(opcode, body).map_err(bad)?;
+        let record = mcap::parse_record(opcode, body).map_err(|e| bad(chain(&e)))?;
         match record {
             Record::Schema { header, .. } => {
                 let info = SchemaInfo {
@@ -101,6 +101,8 @@ impl Messages {
             .topics
             .as_ref()
             .is_none_or(|topics| topics.contains(&ch.topic));
+        // A topic's description is its first channel's; items are counted by their own kind
+        // (below), so a second channel of another type on the topic is still counted right.
         self.summary
             .topics
             .entry(ch.topic.clone())
@@ -134,6 +136,12 @@ impl Messages {
         }
         match decode(ch.msg_type, &ch.topic, log_time_ns, data) {
             Ok(items) => {
+                for item in &items {
+                    match item.kind() {
+                        ItemKind::Cloud => counts.clouds += 1,
+                        ItemKind::Pose => counts.poses += 1,
+                    }
+                }
                 counts.items += items.len() as u64;
                 self.pending.extend(items.into_iter().map(Ok));
             }

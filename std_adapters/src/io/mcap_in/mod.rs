@@ -22,13 +22,44 @@
 //! # Streaming
 //!
 //! The reader walks the top-level records itself, so that it knows the byte offset of each.
-//! A chunk is handed, as it is read from the file, to a `mcap::sans_io::LinearReader` of its
-//! own, which decompresses it (zstd, lz4 or none) and checks its CRC (when the writer stored
-//! one) **before** any of its messages is delivered. Memory is therefore bounded by the
-//! largest chunk (compressed plus uncompressed) or unchunked message, never by the file.
-//! Records that are not needed (indexes, attachments, metadata, the whole summary section)
-//! are skipped by seeking. No summary section is needed: the file is read linearly from the
-//! magic to the footer.
+//! A chunk is read record by record, as it is read from the file, through a
+//! `mcap::sans_io::LinearReader` of its own, which decompresses it (zstd, lz4 or none) and
+//! checks its CRC (when the writer stored one); its schema, channel and message records are
+//! staged, and handed on only once the whole chunk has been read and checked. Records that are
+//! not needed (indexes, attachments, metadata, the whole summary section) are skipped by
+//! seeking. No summary section is needed: the file is read linearly from the magic to the
+//! footer.
+//!
+//! # Memory: bounded by the bytes the file has
+//!
+//! Every length read from the file is checked against the bytes that remain before anything
+//! is allocated for it:
+//!
+//! * A record's length against the file's length, and against
+//!   [`McapReaderOptions::max_record_bytes`] (default [`DEFAULT_MAX_RECORD_BYTES`], 1 GiB).
+//! * **The length check in front of the `mcap` parser** (`lengths`): `mcap::parse_record`
+//!   trusts the length prefixes of strings and maps (it reserves what they claim first: 4 GiB
+//!   for a 21-byte file). So every header, schema, channel and message record, at top level or
+//!   in a chunk, is walked field by field first, and each length prefix (strings, byte arrays,
+//!   maps, and each map entry against its map) is checked against the bytes left in the
+//!   record. A record that fails is a container error naming the field.
+//! * A chunk's header (compression name, `compressed_size`) against the chunk record, and a
+//!   compressed chunk's claimed `uncompressed_size` against
+//!   `min(max_record_bytes, max_compression_ratio × compressed_size)` before anything is
+//!   decompressed ([`McapReaderOptions::max_compression_ratio`], default
+//!   [`DEFAULT_MAX_COMPRESSION_RATIO`], 1024:1: zstd's format allows about 32 000:1 and lz4's
+//!   about 250:1, while real point clouds compress 2–10× and even mostly-empty organized clouds
+//!   stay far below 1024×). A claim over it is an [`IoError::Unsupported`] naming the chunk's
+//!   offset, the claim and the limit. Decompression then grows its buffer as output arrives, a
+//!   record at a time; no record in the chunk may claim more than the chunk (its record length
+//!   limit is the chunk's bound), and a decompressor writing past the claim is an error.
+//!
+//! So a file of `n` bytes makes the reader hold at most about `n` bytes of its own plus, for
+//! a compressed chunk of `c` bytes, what it really decompresses to (at most 1024 `c`, and at
+//! most the absolute limit) and one staged copy of it. The zstd and lz4 C libraries allocate
+//! their own decoding contexts outside this bound, as any reader of those formats does: an
+//! lz4 block buffer (at most 4 MiB) and a zstd window sized by the frame header (zstd caps it
+//! at 128 MiB by default), whose pages are touched only as output is written.
 //!
 //! # Errors
 //!
@@ -46,12 +77,17 @@
 //!   `Err(IoError::Corrupt { offset, .. })`, and the iterator **ends**. `offset` is the start
 //!   of the first record (or magic) that could not be read whole, so everything before it
 //!   was read; a file that simply stops after a complete record with no footer (a crashed
-//!   writer) gives the file length. A chunk that is cut, or whose CRC does not match,
-//!   delivers none of its messages. [`McapReader::open`]
+//!   writer) gives the file length. **A chunk that is damaged in any way delivers none of its
+//!   messages**: cut, bad CRC, sizes that disagree with its record (whether or not the writer
+//!   stored a CRC), a record in it that is malformed or runs past its end, an unsupported
+//!   compression, a claim over the limits. Its `offset` is the chunk's. [`McapReader::open`]
 //!   itself fails (with the same variants) when the magic or the header record is bad.
 //! * Other errors that end the iteration: [`IoError::Io`] (reading the file),
-//!   [`IoError::Unsupported`] (a chunk compression the `mcap` crate does not know, or a record
-//!   over [`McapReaderOptions::max_record_bytes`]).
+//!   [`IoError::Unsupported`] (a chunk compression the `mcap` crate does not know, a record
+//!   over [`McapReaderOptions::max_record_bytes`], a chunk over the compression-ratio limit).
+//!
+//! [`McapReader::is_finished`] tells, after an `Err`, whether reading goes on (a message's
+//! error) or has ended (a container error).
 //!
 //! The data-section and summary CRCs are not checked (the chunk CRCs cover every chunked
 //! message). Nothing here panics, whatever the bytes.
@@ -60,17 +96,22 @@
 //!
 //! One stage a module, in the order a message goes through them:
 //!
-//! * `container`: [`McapReader`], the walk over the file's records and chunks (magic,
-//!   header, chunk decompression and CRCs, seeking past what is not needed), and the
-//!   container errors;
+//! * `container`: [`McapReader`], the walk over the file's top-level records (magic,
+//!   header, seeking past what is not needed), and the container errors;
+//! * `chunk`: one chunk: its header checked against the limits, decompression, CRC, the
+//!   staging of its records until it is whole;
+//! * `lengths`: the length check of every record before the `mcap` parser sees it;
 //! * `messages`: the schema, channel and message records: which channels are decoded and
 //!   how, the counts of the [`McapSummary`], and the queue of items;
 //! * `decode`: one message's bytes to its [`McapItem`]s (CDR through [`super::ros2`],
 //!   protobuf through `foxglove`).
 
+mod chunk;
 mod container;
 mod decode;
+mod lengths;
 mod messages;
+mod plain;
 
 pub use container::McapReader;
 
@@ -83,11 +124,16 @@ use std::collections::{BTreeMap, BTreeSet};
 /// The default of [`McapReaderOptions::max_record_bytes`]: 1 GiB.
 pub const DEFAULT_MAX_RECORD_BYTES: usize = 1 << 30;
 
+/// The default of [`McapReaderOptions::max_compression_ratio`]: 1024 uncompressed bytes a
+/// compressed byte (see the [module docs](self) for why).
+pub const DEFAULT_MAX_COMPRESSION_RATIO: u32 = 1024;
+
 /// Options of [`McapReader::open_with`].
 #[derive(Debug, Clone)]
 pub struct McapReaderOptions {
     topics: Option<BTreeSet<String>>,
     max_record_bytes: usize,
+    max_compression_ratio: u32,
 }
 
 impl Default for McapReaderOptions {
@@ -97,11 +143,13 @@ impl Default for McapReaderOptions {
 }
 
 impl McapReaderOptions {
-    /// Every topic, records up to [`DEFAULT_MAX_RECORD_BYTES`].
+    /// Every topic, records up to [`DEFAULT_MAX_RECORD_BYTES`], chunks compressed up to
+    /// [`DEFAULT_MAX_COMPRESSION_RATIO`].
     pub fn new() -> Self {
         McapReaderOptions {
             topics: None,
             max_record_bytes: DEFAULT_MAX_RECORD_BYTES,
+            max_compression_ratio: DEFAULT_MAX_COMPRESSION_RATIO,
         }
     }
 
@@ -121,6 +169,15 @@ impl McapReaderOptions {
     /// this bounds what a corrupt length field can make the reader allocate.
     pub fn max_record_bytes(mut self, bytes: usize) -> Self {
         self.max_record_bytes = bytes;
+        self
+    }
+
+    /// The largest `uncompressed_size` a compressed chunk may claim, per byte of its
+    /// compressed data (the smaller of this bound and [`Self::max_record_bytes`] applies). A
+    /// chunk claiming more ends the iteration with [`IoError::Unsupported`] before anything
+    /// is decompressed: this bounds what a decompression bomb can make the reader hold.
+    pub fn max_compression_ratio(mut self, ratio: u32) -> Self {
+        self.max_compression_ratio = ratio;
         self
     }
 }
@@ -209,19 +266,25 @@ pub enum ItemKind {
 /// Counts for one topic (see [`McapSummary`]).
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct TopicSummary {
-    /// Schema name of the topic's (first) channel; empty for a channel with no schema (or an
+    /// Schema name of the topic's first channel; empty for a channel with no schema (or an
     /// undefined one).
     pub schema: String,
     /// Message encoding of that channel (`cdr`, `protobuf`, `ros1`, ...).
     pub message_encoding: String,
-    /// What its messages decode to; `None` for a type this reader does not decode.
+    /// What that channel's messages decode to; `None` for a type this reader does not
+    /// decode. Other channels on the topic may differ: the item counts below are by the
+    /// kind each item has.
     pub kind: Option<ItemKind>,
     /// Whether the topic passed [`McapReaderOptions::topics`].
     pub selected: bool,
     /// Messages read on the topic.
     pub messages: u64,
-    /// Items delivered (a transform list gives one a transform).
+    /// Items delivered (a transform list gives one a transform): `clouds + poses`.
     pub items: u64,
+    /// [`McapItem::Cloud`] items delivered.
+    pub clouds: u64,
+    /// [`McapItem::Pose`] items delivered.
+    pub poses: u64,
     /// Messages not decoded: a type not decoded here, or a topic not selected.
     pub skipped: u64,
     /// Messages that failed to decode (each one was an `Err` item).
@@ -252,12 +315,14 @@ impl McapSummary {
         self.topics.values().map(|t| t.messages).sum::<u64>() + self.unknown_channel
     }
 
-    /// Items of `kind` delivered.
+    /// Items of `kind` delivered (counted by each item's own kind, whatever the topic's).
     pub fn items(&self, kind: ItemKind) -> u64 {
         self.topics
             .values()
-            .filter(|t| t.kind == Some(kind))
-            .map(|t| t.items)
+            .map(|t| match kind {
+                ItemKind::Cloud => t.clouds,
+                ItemKind::Pose => t.poses,
+            })
             .sum()
     }
 
