@@ -160,8 +160,9 @@ fn refuse(code: Error, args: core::fmt::Arguments<'_>) -> Status {
 
 /// The library never writes to the host's console: panics (all caught at this boundary and
 /// answered `LIDARPOSE_STATUS_PANIC`) print nothing. Installed once, at the first
-/// `lidarpose_new`.
-fn silence_panics() {
+/// `lidarpose_new` or `lidarpose_arena_bytes_needed` (the calls that can come first and
+/// run the engine).
+pub(crate) fn silence_panics() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| std::panic::set_hook(Box::new(|_| {})));
 }

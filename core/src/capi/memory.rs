@@ -7,7 +7,7 @@
 use core::ffi::{c_char, CStr};
 use std::path::Path;
 
-use super::{engine_config, guard, null_argument, refuse, Config, Handle, Status};
+use super::{engine_config, guard, null_argument, refuse, silence_panics, Config, Handle, Status};
 use crate::engine::Engine;
 use crate::error::Error;
 
@@ -42,6 +42,8 @@ pub unsafe extern "C" fn lidarpose_arena_bytes_needed(
     config: *const Config,
     out: *mut u64,
 ) -> Status {
+    // It may be the first call into the library: panics print nothing from here on too.
+    silence_panics();
     guard(|| {
         let args = [
             ("model_path", model_path.is_null()),
