@@ -16,14 +16,12 @@ extern crate lidarpose;
 
 use lidarpose_core::profile::Sensor;
 use lidarpose_core::{Engine, EngineConfig};
-use lidarpose_std::io::kitti::write_velodyne_bin;
-use lidarpose_std::sim::{Descent, Scenario};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 mod common;
-use common::{root, run};
+use common::{root, run, write_lunar_kitti};
 
 const FRAMES: usize = 8;
 const VALGRIND_FRAMES: usize = 4;
@@ -68,8 +66,6 @@ fn flight_archive(dir: &Path) -> PathBuf {
 /// The fixture: FRAMES scans of the first lunar test-split descent in the KITTI layout, and
 /// the Rust engine's estimate of each.
 fn write_fixture(dir: &Path) {
-    std::fs::create_dir_all(dir.join("velodyne")).expect("fixture dir");
-    let descent = Descent::new(Scenario::LunarDescent, 2, 200).expect("terrain");
     let cfg = EngineConfig {
         projection: lidarpose_core::ProjectionConfig {
             max_points: 20_000,
@@ -79,18 +75,8 @@ fn write_fixture(dir: &Path) {
     };
     let mut engine =
         Engine::from_path(root().join("models/flight.onnx"), cfg).expect("the flight model loads");
-    let (mut times, mut expected) = (String::new(), String::new());
-    for (k, frame) in descent.iter().skip(20).take(FRAMES).enumerate() {
-        let xyzi: Vec<[f32; 4]> = frame
-            .scan
-            .points
-            .iter()
-            .map(|p| [p.xyz[0], p.xyz[1], p.xyz[2], p.intensity])
-            .collect();
-        write_velodyne_bin(&dir.join(format!("velodyne/{k:06}.bin")), &xyzi).expect("scan");
-        let t_s = frame.stamp;
-        writeln!(times, "{t_s:.9e}").expect("fmt");
-        let t_ns = (t_s * 1e9).round() as u64;
+    let mut expected = String::new();
+    write_lunar_kitti(dir, FRAMES, |frame, t_ns| {
         let est = engine
             .step(&frame.xyz(), t_ns)
             .expect("the Rust engine steps");
@@ -101,8 +87,7 @@ fn write_fixture(dir: &Path) {
             p.x, p.y, p.z, q.w, q.i, q.j, q.k, est.health.flags
         )
         .expect("fmt");
-    }
-    std::fs::write(dir.join("times.txt"), times).expect("times");
+    });
     std::fs::write(dir.join("expected.txt"), expected).expect("expected");
     std::fs::write(
         dir.join("corrupt.onnx"),

@@ -6,39 +6,19 @@
 //! test's concern (timing is measured in benchmarks): it checks that every cycle ran, each
 //! with a telemetry line, and that the arena held.
 
-use lidarpose_std::io::kitti::write_velodyne_bin;
-use lidarpose_std::sim::{Descent, Scenario};
-use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Command;
 
 mod common;
-use common::{root, run};
+use common::{root, run, write_lunar_kitti};
 
 const CYCLES: usize = 6;
-
-fn write_sequence(dir: &Path) {
-    std::fs::create_dir_all(dir.join("velodyne")).expect("sequence dir");
-    let descent = Descent::new(Scenario::LunarDescent, 2, 200).expect("terrain");
-    let mut times = String::new();
-    for (k, frame) in descent.iter().skip(20).take(CYCLES).enumerate() {
-        let xyzi: Vec<[f32; 4]> = frame
-            .scan
-            .points
-            .iter()
-            .map(|p| [p.xyz[0], p.xyz[1], p.xyz[2], p.intensity])
-            .collect();
-        write_velodyne_bin(&dir.join(format!("velodyne/{k:06}.bin")), &xyzi).expect("scan");
-        writeln!(times, "{:.9e}", frame.stamp).expect("fmt");
-    }
-    std::fs::write(dir.join("times.txt"), times).expect("times");
-}
 
 #[test]
 fn the_fixed_rate_example_runs_every_cycle_within_its_proven_arena() {
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("fixed_rate");
     let _ = std::fs::remove_dir_all(&dir);
-    write_sequence(&dir);
+    write_lunar_kitti(&dir, CYCLES, |_, _| {});
     // The static library cargo built beside this test binary, made into the flight archive.
     let exe_dir = std::env::current_exe().expect("test binary");
     let lib = exe_dir.parent().expect("deps").join("liblidarpose.a");

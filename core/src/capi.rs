@@ -175,6 +175,39 @@ pub(crate) fn null_argument(call: &str, args: &[(&str, bool)]) -> Option<Status>
         .map(|(name, _)| refuse(Error::NullPointer, format_args!("{call}: {name} is null")))
 }
 
+/// The arguments `lidarpose_new` and `lidarpose_arena_bytes_needed` share: the model path
+/// (UTF-8) and the engine configuration of `config`, or the refusal (a null among them or
+/// `out`, a path that is not UTF-8, a configuration out of range), with `last_error` set.
+///
+/// # Safety
+/// `model_path` is null or NUL-terminated; `config` is null or points to a `Config`.
+pub(crate) unsafe fn model_and_config<'a>(
+    call: &str,
+    model_path: *const c_char,
+    config: *const Config,
+    out_is_null: bool,
+) -> Result<(&'a Path, EngineConfig), Status> {
+    let args = [
+        ("model_path", model_path.is_null()),
+        ("config", config.is_null()),
+        ("out", out_is_null),
+    ];
+    if let Some(refused) = null_argument(call, &args) {
+        return Err(refused);
+    }
+    // SAFETY: non-null and NUL-terminated per the contract.
+    let Ok(path) = unsafe { CStr::from_ptr(model_path) }.to_str() else {
+        return Err(refuse(
+            Error::InvalidConfig,
+            format_args!("model_path is not UTF-8"),
+        ));
+    };
+    // SAFETY: non-null and valid per the contract.
+    let ec = engine_config(unsafe { &*config })
+        .map_err(|e| refuse(e.code, format_args!("{}", e.detail)))?;
+    Ok((Path::new(path), ec))
+}
+
 fn guard(f: impl FnOnce() -> Status) -> Status {
     catch_unwind(AssertUnwindSafe(f)).unwrap_or(Status::Panic)
 }
@@ -294,29 +327,13 @@ pub unsafe extern "C" fn lidarpose_new(
 ) -> Status {
     silence_panics();
     let status = guard(|| {
-        let args = [
-            ("model_path", model_path.is_null()),
-            ("config", config.is_null()),
-            ("out", out.is_null()),
-        ];
-        if let Some(refused) = null_argument("lidarpose_new", &args) {
-            return refused;
-        }
-        // SAFETY: non-null and NUL-terminated per the contract.
-        let path = unsafe { CStr::from_ptr(model_path) };
-        let Ok(path) = path.to_str() else {
-            return refuse(
-                Error::InvalidConfig,
-                format_args!("model_path is not UTF-8"),
-            );
-        };
-        // SAFETY: non-null and valid per the contract.
-        let cfg = unsafe { *config };
-        let ec = match engine_config(&cfg) {
-            Ok(ec) => ec,
-            Err(e) => return refuse(e.code, format_args!("{}", e.detail)),
-        };
-        match Engine::from_path(Path::new(path), ec) {
+        // SAFETY: per the contract.
+        let (path, ec) =
+            match unsafe { model_and_config("lidarpose_new", model_path, config, out.is_null()) } {
+                Ok(both) => both,
+                Err(refused) => return refused,
+            };
+        match Engine::from_path(path, ec) {
             Ok(engine) => {
                 let handle = Box::new(Handle {
                     engine,

@@ -2,8 +2,10 @@
 //! short lunar descent and a command runner. Each binary uses a part (hence `dead_code`).
 #![allow(dead_code)]
 
-use lidarpose_std::sim::{Descent, Scenario};
-use std::path::PathBuf;
+use lidarpose_std::io::kitti::write_velodyne_bin;
+use lidarpose_std::sim::{Descent, Frame, Scenario};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
 
@@ -49,4 +51,25 @@ pub fn run(cmd: &mut Command) -> (bool, String) {
         String::from_utf8_lossy(&out.stderr)
     );
     (out.status.success(), text)
+}
+
+/// Writes `n` scans from the 21st of the first lunar test-split descent into `dir` in the
+/// KITTI layout (velodyne/NNNNNN.bin, times.txt in seconds), as the C programs read it, and
+/// calls `each` with every frame and the stamp in ns that a reader of times.txt gets.
+pub fn write_lunar_kitti(dir: &Path, n: usize, mut each: impl FnMut(&Frame, u64)) {
+    std::fs::create_dir_all(dir.join("velodyne")).expect("sequence dir");
+    let descent = Descent::new(Scenario::LunarDescent, 2, 200).expect("terrain");
+    let mut times = String::new();
+    for (k, frame) in descent.iter().skip(20).take(n).enumerate() {
+        let xyzi: Vec<[f32; 4]> = frame
+            .scan
+            .points
+            .iter()
+            .map(|p| [p.xyz[0], p.xyz[1], p.xyz[2], p.intensity])
+            .collect();
+        write_velodyne_bin(&dir.join(format!("velodyne/{k:06}.bin")), &xyzi).expect("scan");
+        writeln!(times, "{:.9e}", frame.stamp).expect("fmt");
+        each(&frame, (frame.stamp * 1e9).round() as u64);
+    }
+    std::fs::write(dir.join("times.txt"), times).expect("times");
 }

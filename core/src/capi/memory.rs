@@ -4,12 +4,12 @@
 //! `engine::arena`): `lidarpose_new` reserves it and proves it by warm-up inferences, and
 //! `lidarpose_free` gives it back.
 
-use core::ffi::{c_char, CStr};
-use std::path::Path;
+use core::ffi::c_char;
 
-use super::{engine_config, guard, null_argument, refuse, silence_panics, Config, Handle, Status};
+use super::{
+    guard, model_and_config, null_argument, refuse, silence_panics, Config, Handle, Status,
+};
 use crate::engine::Engine;
-use crate::error::Error;
 
 /// One handle's frame arena (`lidarpose_handle_arena`).
 #[repr(C)]
@@ -45,36 +45,14 @@ pub unsafe extern "C" fn lidarpose_arena_bytes_needed(
     // It may be the first call into the library: panics print nothing from here on too.
     silence_panics();
     guard(|| {
-        let args = [
-            ("model_path", model_path.is_null()),
-            ("config", config.is_null()),
-            ("out", out.is_null()),
-        ];
-        if let Some(refused) = null_argument("arena_bytes_needed", &args) {
-            return refused;
-        }
-        // SAFETY: non-null and NUL-terminated per the contract.
-        let Ok(path) = unsafe { CStr::from_ptr(model_path) }.to_str() else {
-            return refuse(
-                Error::InvalidConfig,
-                format_args!("model_path is not UTF-8"),
-            );
+        // SAFETY: per the contract.
+        let (path, ec) = match unsafe {
+            model_and_config("arena_bytes_needed", model_path, config, out.is_null())
+        } {
+            Ok(both) => both,
+            Err(refused) => return refused,
         };
-        // SAFETY: non-null and valid per the contract.
-        let ec = match engine_config(unsafe { &*config }) {
-            Ok(ec) => ec,
-            Err(e) => return refuse(e.code, format_args!("{}", e.detail)),
-        };
-        let bytes = match std::fs::read(Path::new(path)) {
-            Ok(b) => b,
-            Err(e) => {
-                return refuse(
-                    Error::ModelUnreadable,
-                    format_args!("cannot read {path}: {e}"),
-                )
-            }
-        };
-        match Engine::arena_bytes_needed(&bytes, ec) {
+        match Engine::arena_bytes_needed_at(path, ec) {
             Ok(n) => {
                 // SAFETY: non-null and writable per the contract.
                 unsafe { out.write(n as u64) };

@@ -74,6 +74,16 @@ pub struct Engine {
     arena: Option<HandleArena>,
 }
 
+/// The model file's bytes (`ModelUnreadable` naming the path when it cannot be read).
+fn read_model(path: &Path) -> Result<Vec<u8>, InitError> {
+    std::fs::read(path).map_err(|e| {
+        InitError::new(
+            Error::ModelUnreadable,
+            format!("cannot read {}: {e}", path.display()),
+        )
+    })
+}
+
 impl Drop for Engine {
     /// Gives the arena back whole: see [`budget::release_thread_cache`]. Only when the
     /// arena holds blocks (after frames), so an engine fresh from init drops at no cost.
@@ -193,14 +203,7 @@ impl Engine {
     /// is read, so a refusal names the field whatever the file.
     pub fn from_path(path: impl AsRef<Path>, cfg: EngineConfig) -> Result<Engine, InitError> {
         cfg.validate()?;
-        let path = path.as_ref();
-        let bytes = std::fs::read(path).map_err(|e| {
-            InitError::new(
-                Error::ModelUnreadable,
-                format!("cannot read {}: {e}", path.display()),
-            )
-        })?;
-        Engine::with_valid_config(&bytes, cfg)
+        Engine::with_valid_config(&read_model(path.as_ref())?, cfg)
     }
 
     /// What the model is.
@@ -229,6 +232,20 @@ impl Engine {
     /// proven by an engine with that arena. See [`budget::needed`].
     pub fn arena_bytes_needed(bytes: &[u8], cfg: EngineConfig) -> Result<usize, InitError> {
         cfg.validate()?;
+        Engine::arena_bytes_needed_valid(bytes, cfg)
+    }
+
+    /// [`Engine::arena_bytes_needed`] for the file at `path`; the configuration is checked
+    /// before the file is read, as by [`Engine::from_path`].
+    pub fn arena_bytes_needed_at(
+        path: impl AsRef<Path>,
+        cfg: EngineConfig,
+    ) -> Result<usize, InitError> {
+        cfg.validate()?;
+        Engine::arena_bytes_needed_valid(&read_model(path.as_ref())?, cfg)
+    }
+
+    fn arena_bytes_needed_valid(bytes: &[u8], cfg: EngineConfig) -> Result<usize, InitError> {
         let digest = model::checked_digest(bytes, cfg.expected_sha256)?;
         let loaded = model::load(bytes, &cfg.projection)?;
         budget::needed(&loaded, digest, cfg)
