@@ -114,18 +114,16 @@ fn assert_bounded(name: &str, path: &Path, peak: usize) {
     assert!(peak < bound, "{name}: peak {peak} bytes over {bound}");
 }
 
-/// The reproducer `name`, or `None` after saying why the test is skipped.
-fn hostile(name: &str) -> Option<PathBuf> {
+/// The reproducer `name`. The reproducers are the regression cases of issue 17 (finding 9),
+/// so a missing one fails the test rather than skipping it.
+fn hostile(name: &str) -> PathBuf {
     let path = Path::new(HOSTILE).join(name);
-    if path.is_file() {
-        Some(path)
-    } else {
-        eprintln!(
-            "SKIPPED: {} is missing (see shared/data/README.md)",
-            path.display()
-        );
-        None
-    }
+    assert!(
+        path.is_file(),
+        "{} is missing: the hostile reproducers are required (see shared/data/README.md)",
+        path.display()
+    );
+    path
 }
 
 /// The one error of `read`, which must be `Corrupt` at `offset` with every part of `want` in
@@ -149,9 +147,7 @@ fn assert_one_corrupt(read: &Read, offset: u64, want: &[&str]) {
 #[test]
 fn header_string_claiming_4_gib_is_a_clear_error_at_open() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let Some(path) = hostile("mcap_oom_header_string.mcap") else {
-        return;
-    };
+    let path = hostile("mcap_oom_header_string.mcap");
     let read = read_measured(&path, McapReaderOptions::new());
     assert!(read.summary.is_none(), "open must fail");
     assert_one_corrupt(&read, 8, &["bad header record", "profile", "4294967295"]);
@@ -168,9 +164,7 @@ fn schema_string_claiming_4_gib_is_a_clear_error_at_top_level_and_in_a_chunk() {
             "bad schema record in this chunk: name",
         ),
     ] {
-        let Some(path) = hostile(&format!("{name}.mcap")) else {
-            return;
-        };
+        let path = hostile(&format!("{name}.mcap"));
         let read = read_measured(&path, McapReaderOptions::new());
         // The schema record (top level) and the chunk both start at byte 36.
         assert_one_corrupt(&read, 36, &[what, "4294967295"]);
@@ -182,9 +176,7 @@ fn schema_string_claiming_4_gib_is_a_clear_error_at_top_level_and_in_a_chunk() {
 #[test]
 fn chunk_claiming_1_gib_is_refused_before_anything_is_decompressed() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let Some(path) = hostile("mcap_chunk_claims_1gib.mcap") else {
-        return;
-    };
+    let path = hostile("mcap_chunk_claims_1gib.mcap");
     let read = read_measured(&path, McapReaderOptions::new());
     assert!(read.items.is_empty());
     assert_eq!(read.errors.len(), 1, "{:?}", read.errors);
@@ -218,9 +210,7 @@ fn chunk_claiming_1_gib_is_refused_before_anything_is_decompressed() {
 #[test]
 fn two_channels_on_one_topic_are_counted_by_what_they_deliver() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let Some(path) = hostile("mcap_summary_kind_mismatch.mcap") else {
-        return;
-    };
+    let path = hostile("mcap_summary_kind_mismatch.mcap");
     let read = read_measured(&path, McapReaderOptions::new());
     assert!(read.errors.is_empty(), "{:?}", read.errors);
     let summary = read.summary.unwrap();

@@ -287,6 +287,39 @@ static void check_model_digest(lidarpose *lp, const char *model, const lidarpose
     CHECK(refused == (lidarpose *)0x1, "handle written on a digest mismatch");
 }
 
+/* A wrong rotation prior does not win (issue #17, finding 6): with a prior 3 deg off, the
+   refinement also runs from the network's seed and keeps that result, so the pose is the
+   one the same pair gets without a prior, bit for bit, and the prior is flagged. */
+static void check_wrong_prior(lidarpose *lp, const char *dir, const expected_frame *e) {
+    size_t n0 = 0, n1 = 0;
+    float *s0 = read_scan(dir, 0, &n0), *s1 = read_scan(dir, 1, &n1);
+    CHECK(s0 && s1, "cannot read scans 0 and 1");
+    if (s0 && s1) {
+        const float c = cosf(3.0f * 3.14159265f / 180.0f), s = sinf(3.0f * 3.14159265f / 180.0f);
+        const float off[9] = {1, 0, 0, 0, c, -s, 0, s, c}; /* 3 deg about x */
+        lidarpose_estimate plain, prior;
+        CHECK_STATUS(lidarpose_reset(lp), LIDARPOSE_STATUS_OK);
+        CHECK_STATUS(lidarpose_push_scan(lp, s0, n0, e[0].t_ns, &plain), LIDARPOSE_STATUS_OK);
+        CHECK_STATUS(lidarpose_push_scan(lp, s1, n1, e[1].t_ns, &plain), LIDARPOSE_STATUS_OK);
+        CHECK_STATUS(lidarpose_reset(lp), LIDARPOSE_STATUS_OK);
+        CHECK_STATUS(lidarpose_push_scan(lp, s0, n0, e[0].t_ns, &prior), LIDARPOSE_STATUS_OK);
+        CHECK_STATUS(lidarpose_push_scan_with_prior(lp, s1, n1, e[1].t_ns, off, &prior),
+                     LIDARPOSE_STATUS_OK);
+        CHECK((plain.health.flags & LIDARPOSE_HEALTH_PRIOR_OVERRULED) == 0, "overruled without a prior");
+        CHECK((prior.health.flags & LIDARPOSE_HEALTH_PRIOR_OVERRULED) != 0 &&
+                  (prior.health.flags & LIDARPOSE_HEALTH_PRIOR_DISAGREES) != 0 &&
+                  (prior.health.flags & LIDARPOSE_HEALTH_REFINED) != 0,
+              "3 deg prior: flags 0x%x", (unsigned)prior.health.flags);
+        CHECK(memcmp(plain.rotation, prior.rotation, sizeof plain.rotation) == 0 &&
+                  memcmp(plain.translation, prior.translation, sizeof plain.translation) == 0,
+              "the wrong prior changed the pose: T %g %g %g against %g %g %g", prior.translation[0],
+              prior.translation[1], prior.translation[2], plain.translation[0], plain.translation[1],
+              plain.translation[2]);
+    }
+    free(s0);
+    free(s1);
+}
+
 /* Memory per handle (issue #17, finding 3): the size a model and config need, refused at
    init when the arena is smaller (with the size named), and each handle's own figures. */
 static void check_arena(const char *model, const char *dir, const lidarpose_config *base) {
@@ -444,6 +477,7 @@ int main(int argc, char **argv) {
         check_flagged_scans(lp, xyz, n);
         free(xyz);
     }
+    check_wrong_prior(lp, dir, expected);
     check_model_digest(lp, model, &cfg);
     lidarpose_free(lp);
     check_arena(model, dir, &cfg);
