@@ -84,17 +84,39 @@ fn init_refuses_corrupt_bytes_and_a_wrong_contract_version() {
     assert_eq!(missing.code, Error::ModelUnreadable);
     assert!(missing.detail.contains("no-such.onnx"));
 
-    // metadata_props entry: key "lidarpose.contract", then field 2 (value) of length 1, "1".
-    let key = b"lidarpose.contract\x12\x011";
+    // metadata_props entry: key "lidarpose.contract", then field 2 (value) of length 1, "2".
+    let key = b"lidarpose.contract\x12\x012";
     let at = bytes
         .windows(key.len())
         .position(|w| w == key)
         .expect("the contract entry is in the file");
     let mut patched = bytes.clone();
-    patched[at + key.len() - 1] = b'2';
+    patched[at + key.len() - 1] = b'9';
     let (code, detail) = init_error(&patched, cfg);
     assert_eq!(code, Error::ModelMismatch);
-    assert!(detail.contains("contract version 2"), "{detail}");
+    assert!(detail.contains("contract version 9"), "{detail}");
+    // Contract 1 has no align input: the shipped (contract-2) graph labelled 1 is refused.
+    patched[at + key.len() - 1] = b'1';
+    let (code, detail) = init_error(&patched, cfg);
+    assert_eq!(code, Error::ModelMismatch);
+    assert!(
+        detail.contains("align input in a contract-1 model"),
+        "{detail}"
+    );
+    // The alignment's pyramid must fit the planes (64 × 64 do not divide into 3 × 3 cells).
+    let levels = b"lidarpose.align_levels\x12\x0b4x1,2x1,1x2";
+    let at = bytes
+        .windows(levels.len())
+        .position(|w| w == levels)
+        .expect("the levels entry is in the file");
+    let mut patched = bytes.clone();
+    patched[at + levels.len() - 11] = b'3';
+    let (code, detail) = init_error(&patched, cfg);
+    assert_eq!(code, Error::ModelMismatch);
+    assert!(
+        detail.contains("does not fit planes of 64 x 64"),
+        "{detail}"
+    );
 
     let bad_gap = EngineConfig {
         max_frame_gap: 0.5,
@@ -343,7 +365,8 @@ fn a_model_is_checked_against_its_expected_digest() {
     }
     let (code, detail) = init_error(&flipped, cfg);
     assert_eq!(code, Error::ModelDigestMismatch);
-    assert!(detail.contains("cae924aed2b6fc9b"), "{detail}");
+    let prefix: String = want[..8].iter().map(|b| format!("{b:02x}")).collect();
+    assert!(detail.contains(&prefix), "{prefix} in {detail}");
     // The drone model where the lunar one is expected: refused the same way.
     let (code, _) = init_error(&model_bytes("flight_drone.onnx"), cfg);
     assert_eq!(code, Error::ModelDigestMismatch);

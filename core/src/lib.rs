@@ -56,6 +56,7 @@
 #[cfg(feature = "std")]
 extern crate std;
 
+pub mod align;
 #[cfg(feature = "capi")]
 pub mod capi;
 #[cfg(feature = "tract")]

@@ -1,6 +1,9 @@
 //! The engine (tract) against the goldens (onnxruntime): every shipped model of the
 //! manifest runs on its input set's 50 consecutive pairs, frame k with the golden state
-//! `h0[k]`, `c0[k]`, and every output (`pose`, `h1`, `c1`) is compared with onnxruntime's,
+//! `h0[k]`, `c0[k]` and, for a contract-2 model, the golden alignment features `align[k]`
+//! (onnxruntime's, on the graph the network was trained with). The core's own alignment of
+//! the image is compared with those features (output `align`, the manifest's alignment
+//! tolerance), and every output (`pose`, `h1`, `c1`) is compared with onnxruntime's,
 //! element by element, against the manifest's tolerance (f32: 1e-5 absolute plus 1e-6
 //! relative, see [`crate::shipped::Tolerance`]). The worst element is reported with its
 //! place and both values. A model whose
@@ -48,7 +51,7 @@ pub enum GoldenError {
 /// The worst element of one output over all frames.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Worst {
-    /// `pose`, `h1` or `c1`.
+    /// `pose`, `h1`, `c1` or `align` (the core's alignment features).
     pub output: &'static str,
     /// Largest |tract − onnxruntime|.
     pub abs_diff: f64,
@@ -171,7 +174,21 @@ pub fn check_model_file(
     } else {
         None
     };
+    let aligned = engine.model_info().align.is_some();
+    let align = if aligned {
+        Some(read_npz(&golden.join(&set.file), "align")?)
+    } else {
+        None
+    };
     let frames = set.frames;
+    if let Some(a) = &align {
+        if a.shape != [frames as u64, lidarpose_core::align::FEATURES as u64] {
+            return Err(shape_err(format!(
+                "align {:?} for {frames} frames",
+                a.shape
+            )));
+        }
+    }
     if images.shape.first() != Some(&(frames as u64)) || pose.shape != [frames as u64, 12] {
         return Err(shape_err(format!(
             "image {:?} and pose {:?} for {frames} frames",
@@ -191,7 +208,17 @@ pub fn check_model_file(
     if states.is_some() {
         worst.extend([blank("h1"), blank("c1")]);
     }
+    if aligned {
+        worst.push(blank("align"));
+    }
     let tol = [manifest.tolerance.f32_abs, manifest.tolerance.f32_rel];
+    let run_err = |k: usize| {
+        move |source| GoldenError::Run {
+            model: name.to_string(),
+            frame: k,
+            source,
+        }
+    };
     let mut elements = 0;
     for k in 0..frames {
         let image = frame(&images, k, name, "image")?;
@@ -199,13 +226,22 @@ pub fn check_model_file(
             Some((h0, c0, _, _)) => Some((frame(h0, k, name, "h0")?, frame(c0, k, name, "c0")?)),
             None => None,
         };
+        let features = match &align {
+            Some(a) => {
+                let want = frame(a, k, name, "align")?;
+                let got = engine.align_features(image).map_err(run_err(k))?;
+                let got = got.ok_or_else(|| shape_err("no alignment stage".into()))?;
+                if let Some(w) = worst.last_mut() {
+                    update(w, &got, want, k, manifest.tolerance.align);
+                }
+                elements += got.len();
+                Some(want)
+            }
+            None => None,
+        };
         let (raw, next) = engine
-            .network(image, state)
-            .map_err(|source| GoldenError::Run {
-                model: name.to_string(),
-                frame: k,
-                source,
-            })?;
+            .network_with_align(image, features, state)
+            .map_err(run_err(k))?;
         let want = frame(&pose, k, name, "pose")?;
         update(&mut worst[0], &raw, want, k, tol);
         elements += 12;

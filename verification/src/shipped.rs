@@ -78,6 +78,15 @@ pub struct Tolerance {
     /// 1e-6.
     #[serde(default = "default_f32_rel")]
     pub f32_rel: f64,
+    /// Absolute and relative parts of the tolerance of the core's alignment features
+    /// against onnxruntime's run of the graph the network was trained with (contract-2
+    /// models, `align` of the input set). Absent in older manifests: 1e-5 and 1e-4.
+    #[serde(default = "default_align")]
+    pub align: [f64; 2],
+}
+
+fn default_align() -> [f64; 2] {
+    [1e-5, 1e-4]
 }
 
 fn default_f32_rel() -> f64 {

@@ -10,6 +10,8 @@ use crate::pose::RelativePose;
 pub struct StageTimes {
     /// Validate, extrinsic and projection.
     pub projection_ns: u64,
+    /// The direct alignment of the boresight planes (contract-2 models; 0 otherwise).
+    pub align_ns: u64,
     /// The network.
     pub inference_ns: u64,
     /// so3, scaling and the extrinsic undone.

@@ -8,7 +8,9 @@
 //!    trained in), into a preallocated buffer;
 //! 3. **project**: the projection (eq. 4–6) into the projector's ring, and the pair
 //!    I_{k-1,k};
-//! 4. **network** (tract): `image`, `h0`, `c0` → `pose` (eq. 3), `h1`, `c1`;
+//! 4. **align** ([`crate::align`], contract-2 models): the direct alignment of the pair's
+//!    boresight planes, nine features; **network** (tract): `image`, `align`, `h0`, `c0` →
+//!    `pose` (eq. 3), `h1`, `c1`;
 //! 5. **so3**: R onto SO(3), t × s for range-scaled models;
 //! 6. **refine** ([`crate::refine`]): point-to-plane on the full-resolution scans in the
 //!    model's frame (the extrinsic's output, where the profile's sensor grid lies), seeded by
@@ -38,6 +40,7 @@ use std::vec::Vec;
 use nalgebra::Rotation3;
 use tract_onnx::prelude::*;
 
+use crate::align::Aligner;
 use crate::error::Error;
 use crate::health::{Health, HEALTH_ARENA_OFF};
 use crate::pose::{PoseAccumulator, RawPose, RelativePose};
@@ -50,7 +53,7 @@ use stages::Clock;
 
 pub use config::{EngineConfig, InitError};
 pub use estimate::{Estimate, StageTimes};
-pub use model::{ModelInfo, TranslationScale, CONTRACT_VERSION};
+pub use model::{ModelInfo, TranslationScale, CONTRACT_VERSION, SUPPORTED_CONTRACTS};
 pub use network::NetworkOutput;
 pub use stages::MAX_SCAN_INTERVAL_NS;
 
@@ -64,6 +67,8 @@ pub struct Engine {
     /// `h`, `c` carried between frames (recurrent models).
     carried: Option<State>,
     projector: Projector<Vec<f32>>,
+    /// The direct alignment of a contract-2 model.
+    aligner: Option<Aligner<Vec<f32>>>,
     refiner: Refiner<Vec<f32>>,
     rotated: Vec<[f32; 3]>,
     accumulator: PoseAccumulator,
@@ -156,6 +161,17 @@ impl Engine {
                 format!("refinement configuration out of range: {:?}", cfg.refine),
             )
         })?;
+        let aligner = match &loaded.info.align {
+            Some(a) => {
+                let storage = crate::owned::filled(a.storage_len(), 0.0f32)
+                    .map_err(|e| InitError::new(e, "alignment storage"))?;
+                Some(
+                    Aligner::new(a.clone(), storage)
+                        .map_err(|e| InitError::new(e, "alignment configuration"))?,
+                )
+            }
+            None => None,
+        };
         // Every frame does the same work (see `Projector::set_constant_cost`).
         projector.set_constant_cost(true);
         let rotated = crate::owned::filled(p.max_points, [0.0; 3]).map_err(|e| {
@@ -187,6 +203,7 @@ impl Engine {
             image_shape: [1, 1, 6 * p.plane_h, p.plane_w],
             carried,
             projector,
+            aligner,
             refiner,
             rotated,
             accumulator: PoseAccumulator::new(),
@@ -331,7 +348,9 @@ impl Engine {
             return Ok(self.reset_frame(t_ns, health, times));
         }
 
-        let (raw, state, scale) = self.run_pair()?;
+        let align = self.align_pair()?;
+        times.align_ns = clock.lap();
+        let (raw, state, scale) = self.run_pair(align)?;
         times.inference_ns = clock.lap();
 
         let raw_pose = RawPose::from_eq3(&raw);

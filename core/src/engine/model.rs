@@ -11,12 +11,18 @@ use tract_onnx::tract_hir::infer::Factoid;
 use tract_onnx::tract_hir::internal::DimLike;
 
 use super::InitError;
+use crate::align::{AlignConfig, FEATURES as ALIGN_FEATURES};
 use crate::error::Error;
 use crate::projection::{Normalization, ProjectionConfig};
 use sha2::{Digest, Sha256};
 
-/// The contract version this engine implements (`lidarpose.contract`).
-pub const CONTRACT_VERSION: &str = "1";
+/// The contract version this engine implements (`lidarpose.contract`): 2 adds the `align`
+/// input, the features of the core's direct alignment ([`crate::align`]). Models of
+/// contract 1 (no `align` input) load too ([`SUPPORTED_CONTRACTS`]).
+pub const CONTRACT_VERSION: &str = "2";
+
+/// The contract versions this engine loads.
+pub const SUPPORTED_CONTRACTS: [&str; 2] = ["1", "2"];
 
 /// How the predicted translation becomes metres (`lidarpose.translation_scale`).
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
@@ -36,6 +42,9 @@ pub struct ModelInfo {
     pub recurrent: Option<(usize, usize)>,
     /// The translation rule.
     pub translation_scale: TranslationScale,
+    /// The direct alignment whose features are the `align` input (contract 2), from
+    /// `lidarpose.align_plane` and `lidarpose.align_levels`; `None` for a model without it.
+    pub align: Option<AlignConfig>,
     /// `lidarpose.seed` and `lidarpose.epoch`, for the record.
     pub seed: String,
     /// See `seed`.
@@ -81,9 +90,9 @@ pub(crate) fn load(bytes: &[u8], projection: &ProjectionConfig) -> Result<Loaded
     };
 
     let contract = meta("contract")?;
-    if contract != CONTRACT_VERSION {
+    if !SUPPORTED_CONTRACTS.contains(&contract.as_str()) {
         return Err(mismatch(format!(
-            "contract version {contract}, this engine implements {CONTRACT_VERSION}"
+            "contract version {contract}, this engine loads {SUPPORTED_CONTRACTS:?}"
         )));
     }
     check_projection(&meta, projection)?;
@@ -100,23 +109,26 @@ pub(crate) fn load(bytes: &[u8], projection: &ProjectionConfig) -> Result<Loaded
         }
     };
 
-    // Inputs and outputs by name and order: image[, h0, c0] -> pose[, h1, c1].
+    // Inputs and outputs by name and order: image[, align][, h0, c0] -> pose[, h1, c1].
     let input_names = names(&model, model.input_outlets(), true)?;
     let output_names = names(&model, model.output_outlets(), false)?;
-    let recurrent = match (input_names.len(), output_names.len()) {
+    let aligned = input_names.get(1).map(String::as_str) == Some("align");
+    let recurrent = match (input_names.len() - usize::from(aligned), output_names.len()) {
         (1, 1) => false,
         (3, 3) => true,
         (i, o) => {
             return Err(mismatch(format!(
-                "{i} inputs and {o} outputs; the contract has 1 and 1 (CNN-only) or 3 and 3"
+                "{i} inputs besides align and {o} outputs; the contract has 1 and 1 (CNN-only) or 3 and 3"
             )))
         }
     };
-    let want_in: &[&str] = if recurrent {
-        &["image", "h0", "c0"]
-    } else {
-        &["image"]
-    };
+    let mut want_in: Vec<&str> = std::vec!["image"];
+    if aligned {
+        want_in.push("align");
+    }
+    if recurrent {
+        want_in.extend(["h0", "c0"]);
+    }
     let want_out: &[&str] = if recurrent {
         &["pose", "h1", "c1"]
     } else {
@@ -127,12 +139,22 @@ pub(crate) fn load(bytes: &[u8], projection: &ProjectionConfig) -> Result<Loaded
             "inputs {input_names:?} and outputs {output_names:?}; the contract has {want_in:?} and {want_out:?}"
         )));
     }
+    let align = if aligned {
+        if contract == "1" {
+            return Err(mismatch("an align input in a contract-1 model"));
+        }
+        check_static_shape(&model, 1, "align", Some(&[1, ALIGN_FEATURES]))?;
+        Some(align_config(&meta, projection)?)
+    } else {
+        None
+    };
+    let first_state = 1 + usize::from(aligned);
 
     let image_shape = [1, 1, 6 * projection.plane_h, projection.plane_w];
     check_static_shape(&model, 0, "image", Some(&image_shape))?;
     let state = if recurrent {
-        let shape = check_static_shape(&model, 1, "h0", None)?;
-        let c_shape = check_static_shape(&model, 2, "c0", None)?;
+        let shape = check_static_shape(&model, first_state, "h0", None)?;
+        let c_shape = check_static_shape(&model, first_state + 1, "c0", None)?;
         match shape.as_slice() {
             [layers, 1, hidden] if *layers > 0 && *hidden > 0 && c_shape == shape => {
                 Some((*layers, *hidden))
@@ -180,6 +202,7 @@ pub(crate) fn load(bytes: &[u8], projection: &ProjectionConfig) -> Result<Loaded
             preset: meta("preset")?,
             recurrent: state,
             translation_scale,
+            align,
             seed: meta("seed").unwrap_or_default(),
             epoch: meta("epoch").unwrap_or_default(),
         },
@@ -242,6 +265,39 @@ fn output_shape(model: &TypedModel, ix: usize) -> Result<Vec<usize>, InitError> 
         .as_concrete()
         .map(|s| s.to_vec())
         .ok_or_else(|| mismatch(format!("output {ix} has no static shape")))
+}
+
+/// The alignment stage of a contract-2 model: `lidarpose.align_plane` and
+/// `lidarpose.align_levels` over the projection's planes, validated.
+fn align_config(
+    meta: &dyn Fn(&str) -> Result<String, InitError>,
+    p: &ProjectionConfig,
+) -> Result<AlignConfig, InitError> {
+    let plane_text = meta("align_plane")?;
+    let levels_text = meta("align_levels")?;
+    let plane = plane_text.trim().parse::<usize>().map_err(|_| {
+        mismatch(format!(
+            "lidarpose.align_plane is {plane_text}, not 0, 1 or 2"
+        ))
+    })?;
+    let levels = AlignConfig::parse_levels(&levels_text).map_err(|_| {
+        mismatch(format!(
+            "lidarpose.align_levels is {levels_text:?}, not cell x steps per level (\"4x1,2x1,1x2\")"
+        ))
+    })?;
+    let cfg = AlignConfig {
+        plane,
+        plane_h: p.plane_h,
+        plane_w: p.plane_w,
+        levels,
+    };
+    cfg.validate().map_err(|_| {
+        mismatch(format!(
+            "the alignment (plane {plane_text}, levels {levels_text:?}) does not fit planes of {} x {}",
+            p.plane_h, p.plane_w
+        ))
+    })?;
+    Ok(cfg)
 }
 
 /// Every projection field the images depend on must equal the model's metadata.

@@ -1,11 +1,14 @@
-//! The network stage: the tract plan run on one pair image with the carried LSTM state
-//! (the model contract: inputs `image`, `h0`, `c0`; outputs `pose` (eq. 3), `h1`, `c1`).
+//! The alignment and network stages: the direct alignment of the pair's boresight planes
+//! ([`crate::align`], for contract-2 models) and the tract plan run on the pair image, its
+//! alignment features and the carried LSTM state (the model contract: inputs `image`,
+//! `align`, `h0`, `c0`; outputs `pose` (eq. 3), `h1`, `c1`).
 
 use std::vec::Vec;
 
 use tract_onnx::prelude::*;
 
 use super::Engine;
+use crate::align::FEATURES as ALIGN_FEATURES;
 use crate::error::Error;
 
 /// The LSTM state `(h, c)`.
@@ -42,9 +45,23 @@ pub(super) fn clear_state(state: &mut Option<State>) {
 }
 
 impl Engine {
-    /// Stage 4, the network: the pair I_{k-1,k} copied into the `image` tensor and run with
-    /// the carried state. Returns the raw 12 (eq. 3), the next state and the pair's scale.
-    pub(super) fn run_pair(&mut self) -> Result<([f32; 12], Option<State>, f32), Error> {
+    /// Stage 4a, the alignment features of the served pair (`None` for a model without the
+    /// `align` input). No allocation: the aligner's storage is the engine's.
+    pub(super) fn align_pair(&mut self) -> Result<Option<[f32; ALIGN_FEATURES]>, Error> {
+        let Some(aligner) = self.aligner.as_mut() else {
+            return Ok(None);
+        };
+        let pair = self.projector.pair().ok_or(Error::NoValidPoints)?;
+        aligner.features(pair.older(), pair.newer()).map(Some)
+    }
+
+    /// Stage 4b, the network: the pair I_{k-1,k} copied into the `image` tensor and run with
+    /// its alignment features and the carried state. Returns the raw 12 (eq. 3), the next
+    /// state and the pair's scale.
+    pub(super) fn run_pair(
+        &mut self,
+        align: Option<[f32; ALIGN_FEATURES]>,
+    ) -> Result<([f32; 12], Option<State>, f32), Error> {
         let pair = self.projector.pair().ok_or(Error::NoValidPoints)?;
         let scale = pair.scale();
         let mut image = Tensor::zero::<f32>(&self.image_shape).map_err(inference_error)?;
@@ -52,24 +69,29 @@ impl Engine {
             let mut view = image.try_as_plain_ram_mut().map_err(inference_error)?;
             pair.copy_to(view.as_slice_mut::<f32>().map_err(inference_error)?)?;
         }
-        let (raw, state) = self.run_network(image)?;
+        let (raw, state) = self.run_network(image, align.as_ref().map(|a| &a[..]))?;
         Ok((raw, state, scale))
     }
 
-    /// The network on one pair image with the carried state: the raw 12 and the next state.
-    /// A non-finite output is refused (`NonFinite`).
+    /// The network on one pair image, its alignment features (required by a contract-2
+    /// model, ignored otherwise) and the carried state: the raw 12 and the next state. A
+    /// non-finite output is refused (`NonFinite`).
     pub(super) fn run_network(
         &mut self,
         image: Tensor,
+        align: Option<&[f32]>,
     ) -> Result<([f32; 12], Option<State>), Error> {
-        let inputs: TVec<TValue> = match &self.carried {
-            Some((h, c)) => tvec![
-                image.into_tvalue(),
-                h.clone().into_tvalue(),
-                c.clone().into_tvalue()
-            ],
-            None => tvec![image.into_tvalue()],
-        };
+        let mut inputs: TVec<TValue> = tvec![image.into_tvalue()];
+        if self.aligner.is_some() {
+            let features = align.ok_or(Error::BufferSize)?;
+            let t = Tensor::from_shape(&[1, ALIGN_FEATURES], features)
+                .map_err(|_| Error::BufferSize)?;
+            inputs.push(t.into_tvalue());
+        }
+        if let Some((h, c)) = &self.carried {
+            inputs.push(h.clone().into_tvalue());
+            inputs.push(c.clone().into_tvalue());
+        }
         let outputs = self.state.run(inputs).map_err(inference_error)?;
         let pose_view = outputs
             .first()
@@ -89,16 +111,40 @@ impl Engine {
         Ok((raw, state))
     }
 
-    /// The network alone, for verification against goldens: one pair image (`6H · W` floats,
-    /// the contract's `image`) and a state (`h`, `c`, `layers · hidden` floats each; `None`
-    /// for zeros, ignored by a CNN-only model) in; the raw 12 outputs (eq. 3) and the next
-    /// state out. It neither reads nor changes the engine's own state, and it allocates: it
-    /// is not the frame path.
-    pub fn network(
+    /// The alignment features of one pair image (`6H · W` floats, the contract's `image`),
+    /// for verification against goldens; `None` for a model without the `align` input.
+    /// It does not touch the engine's pair or state.
+    pub fn align_features(
         &mut self,
         image: &[f32],
+    ) -> Result<Option<[f32; ALIGN_FEATURES]>, Error> {
+        let Some(aligner) = self.aligner.as_mut() else {
+            return Ok(None);
+        };
+        if image.len() != self.cfg.projection.pair_len() {
+            return Err(Error::BufferSize);
+        }
+        let (older, newer) = image.split_at(image.len() / 2);
+        aligner.features(older, newer).map(Some)
+    }
+
+    /// The network alone, for verification against goldens: one pair image (`6H · W` floats,
+    /// the contract's `image`), its alignment features (`None`: computed from the image by
+    /// [`Engine::align_features`]; ignored by a model without the `align` input) and a state
+    /// (`h`, `c`, `layers · hidden` floats each; `None` for zeros, ignored by a CNN-only
+    /// model) in; the raw 12 outputs (eq. 3) and the next state out. It neither reads nor
+    /// changes the engine's own state, and it allocates: it is not the frame path.
+    pub fn network_with_align(
+        &mut self,
+        image: &[f32],
+        align: Option<&[f32]>,
         state: Option<(&[f32], &[f32])>,
     ) -> Result<NetworkOutput, Error> {
+        let computed = match align {
+            Some(_) => None,
+            None => self.align_features(image)?,
+        };
+        let align = align.or(computed.as_ref().map(|a| &a[..]));
         let tensor = Tensor::from_shape(&self.image_shape, image).map_err(inference_error)?;
         let sized = |shape: &[usize], v: &[f32]| {
             Tensor::from_shape(shape, v).map_err(|_| Error::BufferSize)
@@ -110,7 +156,7 @@ impl Engine {
             (None, _) => None,
         };
         let saved = core::mem::replace(&mut self.carried, run_state);
-        let result = self.run_network(tensor);
+        let result = self.run_network(tensor, align);
         self.carried = saved;
         let (raw, next) = result?;
         let flat = |t: &Tensor| -> Result<Vec<f32>, Error> {
@@ -124,9 +170,21 @@ impl Engine {
         Ok((raw, next))
     }
 
-    /// One network run on `pair` (6H × W floats) without touching the carried state.
+    /// [`Engine::network_with_align`] with the features computed from the image.
+    pub fn network(
+        &mut self,
+        image: &[f32],
+        state: Option<(&[f32], &[f32])>,
+    ) -> Result<NetworkOutput, Error> {
+        self.network_with_align(image, None, state)
+    }
+
+    /// One network run on `pair` (6H × W floats), its features computed from it, without
+    /// touching the carried state.
     pub(super) fn infer(&mut self, pair: &[f32]) -> Result<[f32; 12], Error> {
+        let align = self.align_features(pair)?;
         let image = Tensor::from_shape(&self.image_shape, pair).map_err(inference_error)?;
-        self.run_network(image).map(|(raw, _)| raw)
+        self.run_network(image, align.as_ref().map(|a| &a[..]))
+            .map(|(raw, _)| raw)
     }
 }

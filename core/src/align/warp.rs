@@ -1,0 +1,171 @@
+//! The bilinear warp of the older map and of its mask by the shift `u`, normalized by the
+//! warped mask: `out(p) = in(p − u)`. Each axis is one sparse pass with the graph's weights
+//! `W(u)[i, j] = max(0, 1 − |(i − j) − u|)`, computed the same way in f32, rows first (the
+//! graph's W_r · a · W_c ᵀ, left to right). A source index outside the map contributes zero.
+
+use libm::floorf;
+
+use crate::error::Error;
+
+/// The four plane-sized buffers of one warp: the row pass of the map and of its mask, then
+/// the warped, normalized map and the pixel weights.
+pub struct Scratch<'a> {
+    rows_value: &'a mut [f32],
+    rows_mask: &'a mut [f32],
+    /// The warped older map, normalized by the warped mask.
+    pub value: &'a mut [f32],
+    /// The pixel weights: 1 where the warped mask is ≥ 1, falling to 0 at 0.9 (continuous
+    /// in the shift, so rounding cannot flip a pixel in or out of the fit).
+    pub weight: &'a mut [f32],
+}
+
+impl<'a> Scratch<'a> {
+    /// Splits `storage` (at least four planes of `plane` floats) into the four buffers.
+    pub fn new(storage: &'a mut [f32], plane: usize) -> Result<Self, Error> {
+        let storage = storage.get_mut(..4 * plane).ok_or(Error::BufferSize)?;
+        let (rows_value, rest) = storage.split_at_mut(plane);
+        let (rows_mask, rest) = rest.split_at_mut(plane);
+        let (value, weight) = rest.split_at_mut(plane);
+        Ok(Self {
+            rows_value,
+            rows_mask,
+            value,
+            weight,
+        })
+    }
+}
+
+/// The weight of source index `j` for output index `i` under shift `u` (a graph entry).
+#[inline]
+fn weight(i: usize, j: usize, u: f32) -> f32 {
+    let diff = (i as f32 - j as f32) - u;
+    (1.0 - diff.abs()).max(0.0)
+}
+
+/// The (at most two) source indices of output `i` with their weights, as `(j, w)`; the
+/// candidates are `⌊i − u⌋ − 1 ..= ⌊i − u⌋ + 1`, so a rounding of `i − u` cannot miss one.
+#[inline]
+fn taps(i: usize, u: f32, n: usize) -> impl Iterator<Item = (usize, f32)> {
+    let base = floorf(i as f32 - u);
+    // Shifts are clipped per step, so `base` is a small number; a huge or NaN one has no tap.
+    let start = if base.is_finite() && base.abs() < 1.0e7 {
+        base as i64 - 1
+    } else {
+        i64::MIN / 2
+    };
+    (start..start + 3).filter_map(move |j| {
+        let j = usize::try_from(j).ok().filter(|&j| j < n)?;
+        let w = weight(i, j, u);
+        (w > 0.0).then_some((j, w))
+    })
+}
+
+/// Warps `value` and `mask` (`rows × cols`) by `(u_r, u_c)` pixels of this level into
+/// `out.value` and `out.weight`.
+pub fn warp(
+    value: &[f32],
+    mask: &[f32],
+    rows: usize,
+    cols: usize,
+    u: [f32; 2],
+    out: &mut Scratch<'_>,
+) -> Result<(), Error> {
+    let len = rows * cols;
+    if value.len() != len || mask.len() != len || out.value.len() < len {
+        return Err(Error::BufferSize);
+    }
+    let rv = out.rows_value.get_mut(..len).ok_or(Error::BufferSize)?;
+    let rm = out.rows_mask.get_mut(..len).ok_or(Error::BufferSize)?;
+    // Rows: rv[i, :] = Σ_j W_r[i, j] · value[j, :].
+    for (i, (dst_v, dst_m)) in rv
+        .chunks_exact_mut(cols)
+        .zip(rm.chunks_exact_mut(cols))
+        .enumerate()
+    {
+        dst_v.fill(0.0);
+        dst_m.fill(0.0);
+        for (j, wt) in taps(i, u[0], rows) {
+            let src_v = value
+                .get(j * cols..(j + 1) * cols)
+                .ok_or(Error::BufferSize)?;
+            let src_m = mask
+                .get(j * cols..(j + 1) * cols)
+                .ok_or(Error::BufferSize)?;
+            for ((dv, dm), (sv, sm)) in dst_v
+                .iter_mut()
+                .zip(dst_m.iter_mut())
+                .zip(src_v.iter().zip(src_m))
+            {
+                *dv += wt * sv;
+                *dm += wt * sm;
+            }
+        }
+    }
+    // Columns: out[i, k] = Σ_l rv[i, l] · W_c[k, l]; then normalized and weighted.
+    let ov = out.value.get_mut(..len).ok_or(Error::BufferSize)?;
+    let ow = out.weight.get_mut(..len).ok_or(Error::BufferSize)?;
+    for ((src_v, src_m), (dst_v, dst_w)) in rv
+        .chunks_exact(cols)
+        .zip(rm.chunks_exact(cols))
+        .zip(ov.chunks_exact_mut(cols).zip(ow.chunks_exact_mut(cols)))
+    {
+        for (k, (dv, dw)) in dst_v.iter_mut().zip(dst_w.iter_mut()).enumerate() {
+            let (mut v, mut m) = (0.0f32, 0.0f32);
+            for (l, wt) in taps(k, u[1], cols) {
+                v += src_v.get(l).copied().unwrap_or(0.0) * wt;
+                m += src_m.get(l).copied().unwrap_or(0.0) * wt;
+            }
+            *dv = v / m.max(1.0e-3);
+            *dw = ((m - 0.9) * 10.0).clamp(0.0, 1.0);
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_taps_are_the_dense_matrix_rows_nonzero_entries() {
+        for &u in &[0.0f32, 0.25, -0.75, 1.5, -3.999, 2.0, 7.3] {
+            for i in 0..8 {
+                let sparse: std::vec::Vec<(usize, f32)> = taps(i, u, 8).collect();
+                let full: std::vec::Vec<(usize, f32)> = (0..8)
+                    .map(|j| (j, weight(i, j, u)))
+                    .filter(|(_, w)| *w > 0.0)
+                    .collect();
+                assert_eq!(sparse, full, "u {u} row {i}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_whole_pixel_shift_moves_the_map_and_marks_the_uncovered_edge() {
+        let (rows, cols) = (4, 3);
+        let value: std::vec::Vec<f32> = (0..12).map(|v| v as f32 + 1.0).collect();
+        let mask = [1.0f32; 12];
+        let mut storage = [0.0f32; 48];
+        let mut s = Scratch::new(&mut storage, 12).unwrap();
+        warp(&value, &mask, rows, cols, [1.0, 0.0], &mut s).unwrap();
+        // out(i) = in(i − 1): row 0 has no source.
+        assert_eq!(&s.value[3..12], &value[0..9]);
+        assert_eq!(&s.weight[0..3], &[0.0; 3]);
+        assert_eq!(&s.weight[3..12], &[1.0; 9]);
+    }
+
+    #[test]
+    fn a_half_pixel_shift_interpolates_and_is_normalized_by_the_mask() {
+        let value = [2.0f32, 4.0, 0.0, 8.0];
+        let mask = [1.0f32, 1.0, 0.0, 1.0];
+        let mut storage = [0.0f32; 16];
+        let mut s = Scratch::new(&mut storage, 4).unwrap();
+        warp(&value, &mask, 1, 4, [0.0, 0.5], &mut s).unwrap();
+        // out(k) = ½ in(k − 1) + ½ in(k − ½ … ): k = 1 → (2 + 4)/2 = 3 over a full mask.
+        assert!((s.value[1] - 3.0).abs() < 1e-6);
+        assert_eq!(s.weight[1], 1.0);
+        // k = 2 mixes 4 (mask 1) and the hole (mask 0): the value is 4, its weight 0.
+        assert!((s.value[2] - 4.0).abs() < 1e-6);
+        assert_eq!(s.weight[2], 0.0);
+    }
+}
