@@ -125,3 +125,27 @@ proptest! {
         }
     }
 }
+
+proptest! {
+    /// The pinhole cell without a floor call is the documented
+    /// `(⌊f_y y/z + H/2⌋, ⌊f_x x/z + W/2⌋)` on the grid, for any point.
+    #[test]
+    fn the_pinhole_cell_is_the_floor_of_the_projection(
+        x in prop_oneof![-400.0f32..400.0, Just(f32::NAN), Just(-0.0f32), Just(f32::INFINITY)],
+        y in -400.0f32..400.0,
+        z in prop_oneof![-10.0f32..1500.0, Just(0.0f32), Just(f32::MIN_POSITIVE)],
+    ) {
+        use lidarpose_core::refine::grid::SensorGrid;
+        let (width, height, focal) = (128u16, 96u16, [363.0f32, 350.5]);
+        let grid = SensorGrid::Pinhole { width, height, focal };
+        let want = if z.is_nan() || z <= 0.0 {
+            None
+        } else {
+            let u = libm::floorf(focal[0] * x / z + 0.5 * f32::from(width));
+            let v = libm::floorf(focal[1] * y / z + 0.5 * f32::from(height));
+            (u >= 0.0 && u < f32::from(width) && v >= 0.0 && v < f32::from(height))
+                .then(|| (v as usize, u as usize))
+        };
+        prop_assert_eq!(grid.cell([x, y, z]), want);
+    }
+}

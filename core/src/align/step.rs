@@ -42,54 +42,153 @@ pub struct Fit {
     pub fraction: f32,
 }
 
-/// The Jacobian row, the difference and the weight of interior pixel `(i, k)`; `None`
-/// where the weight is zero (such a pixel adds exactly nothing to any sum).
-#[inline]
-fn pixel(
-    warped: &Scratch<'_>,
+/// Three consecutive rows (i − 1, i, i + 1) of one level-sized map, cut to the interior
+/// columns: centre, down, up, right, left, each `cols − 2` long.
+struct Stencil<'a> {
+    mid: &'a [f32],
+    down: &'a [f32],
+    up: &'a [f32],
+    right: &'a [f32],
+    left: &'a [f32],
+}
+
+impl<'a> Stencil<'a> {
+    fn of(map: &'a [f32], i: usize, cols: usize) -> Option<Stencil<'a>> {
+        let row = |r: usize, from: usize| map.get(r * cols + from..r * cols + from + cols - 2);
+        Some(Stencil {
+            mid: row(i, 1)?,
+            down: row(i + 1, 1)?,
+            up: row(i - 1, 1)?,
+            right: row(i, 2)?,
+            left: row(i, 0)?,
+        })
+    }
+}
+
+/// The sums of one step: the normal equations' upper triangle (21) and right-hand side (6),
+/// `Σ w·d²` and `Σ w`, in that order.
+const SUMS: usize = 21 + UNKNOWNS + 2;
+
+/// One interior row's pixel weights, gradients and differences (`cols − 2` each), computed
+/// in plain loops the compiler vectorizes: the graph's products, in its order (the five
+/// warped weights, then the newer map's five returns).
+struct RowTerms<'a> {
+    ok: &'a mut [f32],
+    gx: &'a mut [f32],
+    gy: &'a mut [f32],
+    d: &'a mut [f32],
+}
+
+fn row_terms(
+    warped: (&[f32], &[f32]),
     newer: &Map<'_>,
     i: usize,
-    k: usize,
     p: f32,
-) -> Option<([f32; UNKNOWNS], f32, f32)> {
+    t: &mut RowTerms<'_>,
+) -> Option<()> {
     let cols = newer.cols;
-    let at = |s: &[f32], r: usize, c: usize| s.get(r * cols + c).copied().unwrap_or(0.0);
-    let (up, down, left, right) = ((i - 1, k), (i + 1, k), (i, k - 1), (i, k + 1));
-    let mw = &*warped.weight;
-    let mn = newer.mask;
-    let ok = at(mw, i, k)
-        * at(mw, down.0, down.1)
-        * at(mw, up.0, up.1)
-        * at(mw, right.0, right.1)
-        * at(mw, left.0, left.1);
-    let ok = ok * at(mn, i, k);
-    let ok = ok
-        * at(mn, down.0, down.1)
-        * at(mn, up.0, up.1)
-        * at(mn, right.0, right.1)
-        * at(mn, left.0, left.1);
-    if ok == 0.0 {
-        return None;
+    let (warped_value, warped_weight) = warped;
+    let mw = Stencil::of(warped_weight, i, cols)?;
+    let mn = Stencil::of(newer.mask, i, cols)?;
+    let a = Stencil::of(warped_value, i, cols)?;
+    let n = Stencil::of(newer.value, i, cols)?;
+    let len = cols - 2;
+    let ok = t.ok.get_mut(..len)?;
+    for (k, o) in ok.iter_mut().enumerate() {
+        let g = |s: &[f32]| s.get(k).copied().unwrap_or(0.0);
+        *o = g(mw.mid)
+            * g(mw.down)
+            * g(mw.up)
+            * g(mw.right)
+            * g(mw.left)
+            * g(mn.mid)
+            * g(mn.down)
+            * g(mn.up)
+            * g(mn.right)
+            * g(mn.left);
     }
-    let (a, n) = (&*warped.value, newer.value);
-    let gx = (at(a, down.0, down.1) - at(a, up.0, up.1) + at(n, down.0, down.1)
-        - at(n, up.0, up.1))
-        * 0.25
-        / p;
-    let gy = (at(a, right.0, right.1) - at(a, left.0, left.1) + at(n, right.0, right.1)
-        - at(n, left.0, left.1))
-        * 0.25
-        / p;
-    let d = at(n, i, k) - at(a, i, k);
-    let (h, w) = (newer.rows as f32, newer.cols as f32);
+    let (gx, gy, d) = (
+        t.gx.get_mut(..len)?,
+        t.gy.get_mut(..len)?,
+        t.d.get_mut(..len)?,
+    );
+    for (k, ((gx, gy), d)) in gx
+        .iter_mut()
+        .zip(gy.iter_mut())
+        .zip(d.iter_mut())
+        .enumerate()
+    {
+        let g = |s: &[f32]| s.get(k).copied().unwrap_or(0.0);
+        *gx = (g(a.down) - g(a.up) + g(n.down) - g(n.up)) * 0.25 / p;
+        *gy = (g(a.right) - g(a.left) + g(n.right) - g(n.left)) * 0.25 / p;
+        *d = g(n.mid) - g(a.mid);
+    }
+    Some(())
+}
+
+/// Adds row `i`'s weighted pixels to `sums`.
+fn sum_row(t: &RowTerms<'_>, rows: usize, cols: usize, i: usize, p: f32, sums: &mut [f64; SUMS]) {
+    let (h, w) = (rows as f32, cols as f32);
     let x = (i as f32 + 0.5 - h / 2.0) * p;
-    let y = (k as f32 + 0.5 - w / 2.0) * p;
-    let j = [-gx, -gy, 1.0, x / (h * p), y / (w * p), gx * y - gy * x];
-    Some((j, d, ok))
+    let xs = x / (h * p);
+    for (k, (((ok, gx), gy), d)) in
+        t.ok.iter()
+            .zip(t.gx.iter())
+            .zip(t.gy.iter())
+            .zip(t.d.iter())
+            .enumerate()
+    {
+        let (ok, gx, gy, d) = (*ok, *gx, *gy, *d);
+        if ok == 0.0 {
+            // Adds exactly nothing to any sum.
+            continue;
+        }
+        let y = ((k + 1) as f32 + 0.5 - w / 2.0) * p;
+        let j = [-gx, -gy, 1.0, xs, y / (w * p), gx * y - gy * x];
+        // The weighted row is rounded to f32 first, as in the graph.
+        let [m0, m1, m2, m3, m4, m5] = j.map(|v| f64::from(v * ok));
+        let [j0, j1, j2, j3, j4, j5] = j.map(f64::from);
+        let (wf, df) = (f64::from(ok), f64::from(d));
+        let terms = [
+            m0 * j0,
+            m0 * j1,
+            m0 * j2,
+            m0 * j3,
+            m0 * j4,
+            m0 * j5,
+            m1 * j1,
+            m1 * j2,
+            m1 * j3,
+            m1 * j4,
+            m1 * j5,
+            m2 * j2,
+            m2 * j3,
+            m2 * j4,
+            m2 * j5,
+            m3 * j3,
+            m3 * j4,
+            m3 * j5,
+            m4 * j4,
+            m4 * j5,
+            m5 * j5,
+            m0 * df,
+            m1 * df,
+            m2 * df,
+            m3 * df,
+            m4 * df,
+            m5 * df,
+            wf * df * df,
+            wf,
+        ];
+        for (s, t) in sums.iter_mut().zip(terms) {
+            *s += t;
+        }
+    }
 }
 
 /// One step at the level with cells of `cell` pixels from the shift `u` (full-resolution
-/// pixels), using `scratch` for the warp.
+/// pixels), using `scratch` for the warp. The residual of the fit is
+/// `Σ w (d − J·s)² = Σ w d² − 2 s·b + sᵀ A s` with the f32 solution `s`, in f64.
 pub fn gauss_newton(
     older: &Map<'_>,
     newer: &Map<'_>,
@@ -110,46 +209,50 @@ pub fn gauss_newton(
         [u[0] / p, u[1] / p],
         scratch,
     )?;
-    let warped = &*scratch;
-    // The normal equations, summed in f64 (the least determined unknown, the boresight turn,
-    // needs it; the weighted row is rounded to f32 first, as in the graph).
-    let mut a = [[0.0f64; UNKNOWNS]; UNKNOWNS];
-    let mut b = [0.0f64; UNKNOWNS];
-    let mut count = 0.0f64;
+    let mut sums = [0.0f64; SUMS];
+    let len = cols - 2;
+    let (warped_value, warped_weight, rv, rm) = scratch.split();
+    let (ok, gx) = rv.split_at_mut_checked(len).ok_or(Error::BufferSize)?;
+    let (gy, d) = rm.split_at_mut_checked(len).ok_or(Error::BufferSize)?;
+    let mut terms = RowTerms { ok, gx, gy, d };
     for i in 1..rows - 1 {
-        for k in 1..cols - 1 {
-            let Some((j, d, ok)) = pixel(warped, newer, i, k, p) else {
-                continue;
-            };
-            count += f64::from(ok);
-            for (row, (ja, rhs)) in a.iter_mut().zip(j.iter().zip(b.iter_mut())) {
-                let jm = f64::from(ja * ok);
-                for (entry, jb) in row.iter_mut().zip(&j) {
-                    *entry += jm * f64::from(*jb);
-                }
-                *rhs += jm * f64::from(d);
+        row_terms((warped_value, warped_weight), newer, i, p, &mut terms)
+            .ok_or(Error::BufferSize)?;
+        sum_row(&terms, rows, cols, i, p, &mut sums);
+    }
+    // The normal equations: the upper triangle, mirrored.
+    let mut a = [[0.0f64; UNKNOWNS]; UNKNOWNS];
+    let mut it = sums.iter();
+    for r in 0..UNKNOWNS {
+        for c in r..UNKNOWNS {
+            let v = it.next().copied().unwrap_or(0.0);
+            if let Some(e) = a.get_mut(r).and_then(|row| row.get_mut(c)) {
+                *e = v;
+            }
+            if let Some(e) = a.get_mut(c).and_then(|row| row.get_mut(r)) {
+                *e = v;
             }
         }
     }
+    let mut b = [0.0f64; UNKNOWNS];
+    for v in b.iter_mut() {
+        *v = it.next().copied().unwrap_or(0.0);
+    }
+    let dd = it.next().copied().unwrap_or(0.0);
+    let count = it.next().copied().unwrap_or(0.0);
     let sol64 = solve(&a, &b);
     let mut solution = [0.0f32; UNKNOWNS];
     for (s, v) in solution.iter_mut().zip(&sol64) {
         *s = *v as f32;
     }
-    let mut resid = 0.0f64;
-    for i in 1..rows - 1 {
-        for k in 1..cols - 1 {
-            let Some((j, d, ok)) = pixel(warped, newer, i, k, p) else {
-                continue;
-            };
-            let mut model = 0.0f32;
-            for (ja, s) in j.iter().zip(&solution) {
-                model += ja * s;
-            }
-            let e = d - model;
-            resid += f64::from(e * e * ok);
-        }
+    let s: [f64; UNKNOWNS] = solution.map(f64::from);
+    let mut quad = 0.0f64;
+    for (row, si) in a.iter().zip(&s) {
+        let row_dot: f64 = row.iter().zip(&s).map(|(x, y)| x * y).sum();
+        quad += si * row_dot;
     }
+    let linear: f64 = b.iter().zip(&s).map(|(x, y)| x * y).sum();
+    let resid = (dd - 2.0 * linear + quad).max(0.0);
     let count = count as f32;
     let rms = sqrtf(resid as f32 / count.max(1.0) + 1.0e-12);
     let limit = 2.0 * p;

@@ -20,6 +20,12 @@ pub struct Scratch<'a> {
 }
 
 impl<'a> Scratch<'a> {
+    /// The warped map and weights (read), and the two row-pass buffers (free once the warp
+    /// is done: a Gauss–Newton step keeps its per-row terms there).
+    pub fn split(&mut self) -> (&[f32], &[f32], &mut [f32], &mut [f32]) {
+        (self.value, self.weight, self.rows_value, self.rows_mask)
+    }
+
     /// Splits `storage` (at least four planes of `plane` floats) into the four buffers.
     pub fn new(storage: &'a mut [f32], plane: usize) -> Result<Self, Error> {
         let storage = storage.get_mut(..4 * plane).ok_or(Error::BufferSize)?;
@@ -35,29 +41,45 @@ impl<'a> Scratch<'a> {
     }
 }
 
-/// The weight of source index `j` for output index `i` under shift `u` (a graph entry).
-#[inline]
-fn weight(i: usize, j: usize, u: f32) -> f32 {
-    let diff = (i as f32 - j as f32) - u;
-    (1.0 - diff.abs()).max(0.0)
+/// The taps of one axis under shift `u`: source `j = i − offset` with its weight, for the
+/// (at most two, three candidates kept so that a rounding cannot miss one) offsets with a
+/// weight, in ascending `j` (the graph's summation order).
+#[derive(Copy, Clone, Debug, PartialEq)]
+struct Taps {
+    /// (offset `i − j`, weight), ascending `j`; unused entries have weight 0.
+    taps: [(i64, f32); 3],
 }
 
-/// The (at most two) source indices of output `i` with their weights, as `(j, w)`; the
-/// candidates are `⌊i − u⌋ − 1 ..= ⌊i − u⌋ + 1`, so a rounding of `i − u` cannot miss one.
-#[inline]
-fn taps(i: usize, u: f32, n: usize) -> impl Iterator<Item = (usize, f32)> {
-    let base = floorf(i as f32 - u);
-    // Shifts are clipped per step, so `base` is a small number; a huge or NaN one has no tap.
-    let start = if base.is_finite() && base.abs() < 1.0e7 {
-        base as i64 - 1
-    } else {
-        i64::MIN / 2
-    };
-    (start..start + 3).filter_map(move |j| {
-        let j = usize::try_from(j).ok().filter(|&j| j < n)?;
-        let w = weight(i, j, u);
-        (w > 0.0).then_some((j, w))
-    })
+impl Taps {
+    fn new(u: f32) -> Taps {
+        let base = floorf(u);
+        // Shifts are clipped per step, so `base` is small; a huge or NaN one has no tap.
+        let base = if base.is_finite() && base.abs() < 1.0e7 {
+            base as i64
+        } else {
+            i64::MIN / 4
+        };
+        let mut taps = [(0i64, 0.0f32); 3];
+        // i − j ∈ (u − 1, u + 1): offsets base + 1, base, base − 1 in ascending j.
+        for (t, off) in taps.iter_mut().zip([base + 1, base, base - 1]) {
+            let w = if off.abs() < (1 << 24) {
+                (1.0 - (off as f32 - u).abs()).max(0.0)
+            } else {
+                0.0
+            };
+            *t = (off, w);
+        }
+        Taps { taps }
+    }
+
+    /// The (source, weight) pairs of output `i` on an axis of `n`.
+    #[inline]
+    fn of(&self, i: usize, n: usize) -> impl Iterator<Item = (usize, f32)> + '_ {
+        self.taps.iter().filter_map(move |&(off, w)| {
+            let j = usize::try_from(i as i64 - off).ok().filter(|&j| j < n)?;
+            (w > 0.0).then_some((j, w))
+        })
+    }
 }
 
 /// Warps `value` and `mask` (`rows × cols`) by `(u_r, u_c)` pixels of this level into
@@ -71,12 +93,13 @@ pub fn warp(
     out: &mut Scratch<'_>,
 ) -> Result<(), Error> {
     let len = rows * cols;
-    if value.len() != len || mask.len() != len || out.value.len() < len {
+    if value.len() != len || mask.len() != len || out.value.len() < len || cols == 0 {
         return Err(Error::BufferSize);
     }
     let rv = out.rows_value.get_mut(..len).ok_or(Error::BufferSize)?;
     let rm = out.rows_mask.get_mut(..len).ok_or(Error::BufferSize)?;
     // Rows: rv[i, :] = Σ_j W_r[i, j] · value[j, :].
+    let row_taps = Taps::new(u[0]);
     for (i, (dst_v, dst_m)) in rv
         .chunks_exact_mut(cols)
         .zip(rm.chunks_exact_mut(cols))
@@ -84,7 +107,7 @@ pub fn warp(
     {
         dst_v.fill(0.0);
         dst_m.fill(0.0);
-        for (j, wt) in taps(i, u[0], rows) {
+        for (j, wt) in row_taps.of(i, rows) {
             let src_v = value
                 .get(j * cols..(j + 1) * cols)
                 .ok_or(Error::BufferSize)?;
@@ -102,6 +125,7 @@ pub fn warp(
         }
     }
     // Columns: out[i, k] = Σ_l rv[i, l] · W_c[k, l]; then normalized and weighted.
+    let col_taps = Taps::new(u[1]);
     let ov = out.value.get_mut(..len).ok_or(Error::BufferSize)?;
     let ow = out.weight.get_mut(..len).ok_or(Error::BufferSize)?;
     for ((src_v, src_m), (dst_v, dst_w)) in rv
@@ -111,7 +135,7 @@ pub fn warp(
     {
         for (k, (dv, dw)) in dst_v.iter_mut().zip(dst_w.iter_mut()).enumerate() {
             let (mut v, mut m) = (0.0f32, 0.0f32);
-            for (l, wt) in taps(k, u[1], cols) {
+            for (l, wt) in col_taps.of(k, cols) {
                 v += src_v.get(l).copied().unwrap_or(0.0) * wt;
                 m += src_m.get(l).copied().unwrap_or(0.0) * wt;
             }
@@ -126,11 +150,21 @@ pub fn warp(
 mod tests {
     use super::*;
 
+    /// The weight of source index `j` for output index `i` under shift `u` (a graph entry). It
+    /// depends on `i − j` only, which is exact in f32.
+    #[inline]
+    fn weight(i: usize, j: usize, u: f32) -> f32 {
+        let diff = (i as f32 - j as f32) - u;
+        (1.0 - diff.abs()).max(0.0)
+    }
+
     #[test]
     fn the_taps_are_the_dense_matrix_rows_nonzero_entries() {
-        for &u in &[0.0f32, 0.25, -0.75, 1.5, -3.999, 2.0, 7.3] {
+        for &u in &[
+            0.0f32, 0.25, -0.75, 1.5, -3.999, 2.0, 7.3, 1e-8, -1e-8, 0.99999994,
+        ] {
             for i in 0..8 {
-                let sparse: std::vec::Vec<(usize, f32)> = taps(i, u, 8).collect();
+                let sparse: std::vec::Vec<(usize, f32)> = Taps::new(u).of(i, 8).collect();
                 let full: std::vec::Vec<(usize, f32)> = (0..8)
                     .map(|j| (j, weight(i, j, u)))
                     .filter(|(_, w)| *w > 0.0)

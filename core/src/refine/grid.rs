@@ -9,7 +9,7 @@
 //!   `round((e − e_0)/Δe)` of the elevation `e = atan2(z, √(x² + y²))`, column
 //!   `round(a/Δa) mod columns` of the azimuth `a = atan2(y, x)`; columns wrap around.
 
-use libm::{atan2f, floorf, roundf, sqrtf};
+use libm::{atan2f, roundf, sqrtf};
 
 /// Floats per cell: the point (x, y, z) and its unit normal (nx, ny, nz); NaN x: empty.
 pub const CELL_FLOATS: usize = 6;
@@ -98,9 +98,12 @@ impl SensorGrid {
                 if z.is_nan() || z <= 0.0 {
                     return None;
                 }
-                let u = floorf(focal[0] * x / z + 0.5 * cols as f32);
-                let v = floorf(focal[1] * y / z + 0.5 * rows as f32);
-                (v, u)
+                // ⌊t⌋ ∈ [0, n) exactly when t ∈ [0, n), and then ⌊t⌋ is t truncated: no
+                // floor call (NaN fails the comparisons).
+                let u = focal[0] * x / z + 0.5 * cols as f32;
+                let v = focal[1] * y / z + 0.5 * rows as f32;
+                return (u >= 0.0 && u < cols as f32 && v >= 0.0 && v < rows as f32)
+                    .then(|| (v as usize, u as usize));
             }
             SensorGrid::Spinning {
                 first_elevation_deg,
