@@ -462,3 +462,20 @@ fn the_cnn_only_model_runs_without_state() {
     let b = flight.step(&s[5].1, s[5].0).unwrap();
     assert!(z(&first[1]) * z(&b) > 0.0, "{} vs {}", z(&first[1]), z(&b));
 }
+
+#[test]
+fn the_shipped_models_align_as_their_profiles_say() {
+    for (file, sensor) in [
+        ("flight.onnx", Sensor::FlashLunar),
+        ("cnn_only.onnx", Sensor::FlashLunar),
+        ("flight_drone.onnx", Sensor::Vlp16Drone),
+        ("cnn_only_drone.onnx", Sensor::Vlp16Drone),
+    ] {
+        let engine = Engine::new(&model_bytes(file), sensor.engine_config()).unwrap();
+        assert_eq!(
+            engine.model_info().align.as_ref(),
+            Some(&sensor.alignment()),
+            "{file}"
+        );
+    }
+}

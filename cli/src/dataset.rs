@@ -66,6 +66,7 @@ pub fn make_dataset(args: DatasetArgs) -> Result<(), String> {
         tum: true,
         mcap: args.mcap,
         tensors: Some(ProjectionConfig::default()),
+        align: None,
     };
     // Overrides apply on top of the default of the drone scenario if given.
     let projection = args.projection.any().then(|| {

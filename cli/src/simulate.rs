@@ -91,6 +91,12 @@ pub fn simulate(args: SimulateArgs) -> Result<(), String> {
         tum: true,
         mcap: !args.no_mcap,
         tensors: args.tensors.then_some(projection),
+        align: args
+            .tensors
+            .then(|| {
+                lidarpose_std::sim::dataset::projection_alignment(scenario.profile(), projection)
+            })
+            .flatten(),
     };
     let frames = (trajectory.duration() * default_sensor(scenario).rate_hz()) as u64;
     let pb = bar(frames, "simulate");

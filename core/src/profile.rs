@@ -10,6 +10,7 @@
 //! The settings were chosen on the validation split; why, and what they measure, is in
 //! models/MODEL_CARD.md.
 
+use crate::align::{AlignConfig, Level};
 use crate::projection::{Normalization, ProjectionConfig};
 use crate::refine::grid::SensorGrid;
 use crate::refine::RefineConfig;
@@ -199,6 +200,28 @@ impl Sensor {
                 quantize_depth: false,
                 ..ProjectionConfig::default()
             },
+        }
+    }
+
+    /// The shipped direct alignment ([`crate::align`]; the flight models' `align` input,
+    /// model contract 2): the boresight plane of the projection's window (XY for the flash,
+    /// YZ for the Velodynes, whose window centre is on +x) and the pyramid the network was
+    /// trained with. The drone's stops at 2 × 2-pixel cells, which bridge the gaps between
+    /// the VLP-16's rings on its boresight plane.
+    pub fn alignment(self) -> AlignConfig {
+        let p = self.projection();
+        let (plane, levels): (usize, &[(usize, usize)]) = match self {
+            Sensor::FlashLunar => (0, &[(4, 1), (2, 1), (1, 2)]),
+            Sensor::Vlp16Drone | Sensor::Hdl32e => (2, &[(4, 1), (2, 2)]),
+        };
+        AlignConfig {
+            plane,
+            plane_h: p.plane_h,
+            plane_w: p.plane_w,
+            levels: levels
+                .iter()
+                .map(|&(cell, steps)| Level { cell, steps })
+                .collect(),
         }
     }
 

@@ -70,6 +70,7 @@ fn a_sequence_writes_consistent_outputs() {
         tum: true,
         mcap: true,
         tensors: Some(projection),
+        align: Some(scenario.profile().alignment()),
     };
     let mut calls = 0;
     let summary = run_sequence(
@@ -126,6 +127,19 @@ fn a_sequence_writes_consistent_outputs() {
     projector.pair().unwrap().copy_to(&mut pair).unwrap();
     assert_eq!(&images[..projection.pair_len()], &pair[..]);
     assert!(pair.iter().filter(|&&v| v > 0.0).count() > 100);
+    // The alignment features are the core's, of those images.
+    let (ashape, align) = read_npy_f32(&dir.join("tensors/align.npy"));
+    assert_eq!(ashape, vec![summary.pairs as u64, 9]);
+    let cfg = scenario.profile().alignment();
+    let mut aligner =
+        lidarpose_core::align::Aligner::new(cfg.clone(), vec![0.0; cfg.storage_len()]).unwrap();
+    let (older, newer) = pair.split_at(pair.len() / 2);
+    assert_eq!(&align[..9], &aligner.features(older, newer).unwrap()[..]);
+    assert!(
+        align.iter().all(|v| v.is_finite()) && align[7] > 0.1,
+        "{:?}",
+        &align[..9]
+    );
     let json: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(dir.join("tensors/projection.json")).unwrap(),
     )

@@ -188,6 +188,11 @@ pub fn run_dataset(
                     tensors: outputs
                         .tensors
                         .map(|_| projection.unwrap_or_else(|| scenario.profile().projection())),
+                    // The profile's alignment, on the planes of the projection used.
+                    align: outputs.tensors.and(projection_alignment(
+                        scenario.profile(),
+                        projection.unwrap_or_else(|| scenario.profile().projection()),
+                    )),
                     ..outputs.clone()
                 };
                 let summary = run_sequence(
@@ -219,4 +224,17 @@ pub fn run_dataset(
     std::fs::write(out.join("index.json"), json)
         .map_err(|e| crate::io::IoError::io(&out.join("index.json"), e))?;
     Ok(index)
+}
+
+/// The profile's alignment on the planes of `projection`, if its pyramid fits them.
+pub fn projection_alignment(
+    profile: lidarpose_core::profile::Sensor,
+    projection: lidarpose_core::ProjectionConfig,
+) -> Option<lidarpose_core::align::AlignConfig> {
+    let a = lidarpose_core::align::AlignConfig {
+        plane_h: projection.plane_h,
+        plane_w: projection.plane_w,
+        ..profile.alignment()
+    };
+    a.validate().is_ok().then_some(a)
 }

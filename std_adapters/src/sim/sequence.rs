@@ -13,8 +13,10 @@
 //! * `tensors/`: `images.npy` f32 `[N, 1, 6H, W]` (the pair I_{k-1,k}), `targets.npy` f32
 //!   `[N, 12]` (the relative pose of eq. 1 in eq. 3 order, metres), `scales.npy` f32 `[N]`
 //!   (the pair's normalization scale: divide the translation by it for a range-scaled model),
-//!   `frames.npy` i64 `[N]` (the index k of the newer frame) and `projection.json` (the
-//!   projection configuration that made them).
+//!   `frames.npy` i64 `[N]` (the index k of the newer frame), with an alignment
+//!   `align.npy` f32 `[N, 9]` (the core's direct-alignment features of each pair, the
+//!   contract-2 models' `align` input) and `projection.json` (the projection configuration
+//!   that made them).
 
 use super::descent::{frames, Frame};
 use super::scan::{Scan, SimSensor};
@@ -22,6 +24,7 @@ use super::terrain::Terrain;
 use super::trajectory::Trajectory;
 use crate::io::IoError;
 use crate::io::{KittiCalib, KittiSequenceWriter, SequenceMcapWriter, TumWriter};
+use lidarpose_core::align::{AlignConfig, Aligner, FEATURES as ALIGN_FEATURES};
 use lidarpose_core::{
     Error as CoreError, Normalization, ProjectionConfig, Projector, RelativePose,
 };
@@ -71,6 +74,9 @@ pub struct SequenceOutputs {
     pub mcap: bool,
     /// Training tensors made with this projection, if any.
     pub tensors: Option<ProjectionConfig>,
+    /// With the tensors, the direct alignment's features of each pair (`align.npy`, the
+    /// contract-2 models' `align` input), made by the core's stage; `None`: none.
+    pub align: Option<AlignConfig>,
 }
 
 /// What was written.
@@ -138,7 +144,9 @@ pub fn run_sequence(
         None
     };
     let mut tensors = match outputs.tensors {
-        Some(cfg) => Some(Tensors::new(cfg).map_err(SequenceError::Projection)?),
+        Some(cfg) => {
+            Some(Tensors::new(cfg, outputs.align.clone()).map_err(SequenceError::Projection)?)
+        }
         None => None,
     };
     let mut summary = SequenceSummary {
@@ -214,7 +222,9 @@ fn pose_3x4(pose: &Isometry3<f64>) -> Vec<f64> {
 /// The training tensors of one sequence, kept in memory until written.
 struct Tensors {
     projector: Projector<Vec<f32>>,
+    aligner: Option<Aligner<Vec<f32>>>,
     images: Vec<f32>,
+    align: Vec<f32>,
     targets: Vec<f32>,
     scales: Vec<f32>,
     frames: Vec<i64>,
@@ -223,10 +233,19 @@ struct Tensors {
 }
 
 impl Tensors {
-    fn new(cfg: ProjectionConfig) -> Result<Self, CoreError> {
+    fn new(cfg: ProjectionConfig, align: Option<AlignConfig>) -> Result<Self, CoreError> {
+        let aligner = match align {
+            Some(a) => {
+                let storage = vec![0.0f32; a.storage_len()];
+                Some(Aligner::new(a, storage)?)
+            }
+            None => None,
+        };
         Ok(Tensors {
             projector: Projector::with_owned_storage(cfg)?,
+            aligner,
             images: Vec::new(),
+            align: Vec::new(),
             targets: Vec::new(),
             scales: Vec::new(),
             frames: Vec::new(),
@@ -242,6 +261,10 @@ impl Tensors {
         let (Some(older), Some(pair)) = (older, self.projector.pair()) else {
             return Ok(false);
         };
+        if let Some(aligner) = self.aligner.as_mut() {
+            self.align
+                .extend(aligner.features(pair.older(), pair.newer())?);
+        }
         let start = self.images.len();
         self.images
             .resize(start + self.projector.config().pair_len(), 0.0);
@@ -260,6 +283,13 @@ impl Tensors {
         let (h6, w) = (6 * cfg.plane_h as u64, cfg.plane_w as u64);
         write_npy(&dir.join("images.npy"), &[n, 1, h6, w], &self.images)?;
         write_npy(&dir.join("targets.npy"), &[n, 12], &self.targets)?;
+        if self.aligner.is_some() {
+            write_npy(
+                &dir.join("align.npy"),
+                &[n, ALIGN_FEATURES as u64],
+                &self.align,
+            )?;
+        }
         write_npy(&dir.join("scales.npy"), &[n], &self.scales)?;
         write_npy(&dir.join("frames.npy"), &[n], &self.frames)?;
         let path = dir.join("projection.json");
