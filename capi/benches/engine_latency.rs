@@ -95,10 +95,10 @@ fn main() {
             flagged += usize::from(!est.health.trusted());
             total.push(ms);
             proj.push(est.times.projection_ns as f64 * 1e-6);
-            net.push(est.times.inference_ns as f64 * 1e-6);
+            net.push((est.times.align_ns + est.times.inference_ns) as f64 * 1e-6);
             so3.push(est.times.so3_ns as f64 * 1e-6);
             let t = est.times;
-            network.push((t.projection_ns + t.inference_ns + t.so3_ns) as f64 * 1e-6);
+            network.push((t.projection_ns + t.align_ns + t.inference_ns + t.so3_ns) as f64 * 1e-6);
             refine.push(t.refine_ns as f64 * 1e-6);
         }
     }
@@ -106,7 +106,7 @@ fn main() {
     summary("engine step (total)", total);
     let (p50, p99) = summary("  network step", network);
     summary("    projection", proj);
-    summary("    inference (tract)", net);
+    summary("    alignment + inference (tract)", net);
     summary("    so3 + accumulation", so3);
     let (refine_p50, _) = summary("  refinement", refine);
     let a = arena::stats();

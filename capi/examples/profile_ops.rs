@@ -1,9 +1,13 @@
 //! Where the network's time goes (issue #18): the plan the engine runs (the ONNX model read,
-//! typed and optimized by tract as `lidarpose-core`'s engine does), run `--runs` times on
-//! the golden input set's first frame, each node timed. Prints the plan's ops by total time,
-//! then by op kind.
+//! typed and optimized by tract as `lidarpose-core`'s engine does), run `runs` times, each
+//! node timed. Prints the plan's ops by total time, then by op kind. The inputs are zeros,
+//! or raw little-endian f32 files given in the model's input order (`--input FILE`, as
+//! `verification/scripts/ort_compare.py` writes them).
 //!
 //!     cargo run --release -p lidarpose-capi --example profile_ops -- models/flight.onnx [runs]
+//!
+//! With `--bench`, no per-node timing: the plain `run` is timed and one JSON line
+//! `{"min_ms": …, "median_ms": …, "runs": …}` printed (the tract side of `ort_compare.py`).
 
 use std::collections::BTreeMap;
 use std::time::Instant;
@@ -11,9 +15,25 @@ use std::time::Instant;
 use tract_onnx::prelude::*;
 
 fn main() -> TractResult<()> {
+    let mut positional = Vec::new();
+    let mut files = Vec::new();
+    let mut bench = false;
     let mut args = std::env::args().skip(1);
-    let path = args.next().unwrap_or_else(|| "models/flight.onnx".into());
-    let runs: usize = args.next().and_then(|s| s.parse().ok()).unwrap_or(200);
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--bench" => bench = true,
+            "--input" => files.push(args.next().ok_or_else(|| TractError::msg("--input FILE"))?),
+            _ => positional.push(a),
+        }
+    }
+    let path = positional
+        .first()
+        .cloned()
+        .unwrap_or_else(|| "models/flight.onnx".into());
+    let runs: usize = positional
+        .get(1)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(200);
     let model = tract_onnx::onnx()
         .model_for_path(&path)?
         .into_typed()?
@@ -23,17 +43,45 @@ fn main() -> TractResult<()> {
         .model()
         .input_outlets()?
         .iter()
-        .map(|o| {
+        .enumerate()
+        .map(|(ix, o)| {
             let fact = plan.model().outlet_fact(*o)?;
             let shape: Vec<usize> = fact
                 .shape
                 .as_concrete()
                 .map(|s| s.to_vec())
                 .unwrap_or_default();
-            Ok(Tensor::zero::<f32>(&shape)?.into_tvalue())
+            match files.get(ix) {
+                None => Ok(Tensor::zero::<f32>(&shape)?.into_tvalue()),
+                Some(f) => {
+                    let bytes = std::fs::read(f)?;
+                    let v: Vec<f32> = bytes
+                        .chunks_exact(4)
+                        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                        .collect();
+                    Ok(Tensor::from_shape(&shape, &v)?.into_tvalue())
+                }
+            }
         })
         .collect::<TractResult<_>>()?;
     let mut state = TypedSimpleState::new(&plan)?;
+    if bench {
+        let mut times = Vec::with_capacity(runs);
+        for run in 0..runs + 10 {
+            let start = Instant::now();
+            state.run(inputs.clone())?;
+            if run >= 10 {
+                times.push(start.elapsed().as_secs_f64() * 1e3);
+            }
+        }
+        times.sort_by(f64::total_cmp);
+        println!(
+            "{{\"min_ms\": {:.5}, \"median_ms\": {:.5}, \"runs\": {runs}}}",
+            times[0],
+            times[times.len() / 2]
+        );
+        return Ok(());
+    }
     let mut per_node: BTreeMap<usize, f64> = BTreeMap::new();
     let mut whole = Vec::with_capacity(runs);
     for run in 0..runs + 10 {

@@ -129,7 +129,7 @@ fn print_table(acc: &Accuracy, (p50, p99): (f64, f64), health: &HealthCounts) {
         acc.rpy_mae_deg[0], acc.rpy_mae_deg[1], acc.rpy_mae_deg[2]
     );
     println!(
-        "| latency per scan, p50 / p99 (projection + network + so3 + refinement) | {p50:.2} / {p99:.2} ms |"
+        "| latency per scan, p50 / p99 (projection + alignment + network + so3 + refinement) | {p50:.2} / {p99:.2} ms |"
     );
     println!("| scans refused | {} |", health.refused);
     println!(

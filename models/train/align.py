@@ -1,5 +1,12 @@
-"""Direct alignment of the boresight plane pair (XY for the flash, YZ for the drone's VLP-16),
-in the graph: the flight presets' first stage (issue #4).
+"""The PyTorch prototype of the direct alignment of the boresight plane pair (XY for the flash,
+YZ for the drone's VLP-16), the flight presets' first stage (issue #4).
+
+Since model contract 2 (issue #18) the stage runs in lidarpose-core (`core/src/align/`), before
+the graph, and the dataset exports its features (`tensors/align.npy`): training, evaluation,
+export and the goldens read those and never import this module. It is kept for one use only,
+`diagnose.py --readout` on the pairs and planes that the dataset does not export (planes
+other than the boresight, pairs `--stride` sweeps apart), and as the description of what the
+contract-1 graphs computed (the shipped models were trained on it; split_alignment.py).
 
 The boresight plane of a pair is two depth maps of the same ground. A lateral translation shifts
 the map, a boresight translation offsets its depth, a rotation about a lateral axis shifts
@@ -132,17 +139,6 @@ class DirectAlignment(nn.Module):
         rms = torch.sqrt(resid / count.clamp(min=1.0) + 1e-12)
         delta = sol[:, :2].clamp(-2.0 * p, 2.0 * p)
         return u + delta, sol, rms, count / ((h - 2) * (w - 2))
-
-    def macs(self, plane_h, plane_w):
-        """Multiply-accumulates of the layer's matrix products per pair (the two warps of the
-        map and of its mask, and the normal equations); the element-wise work is not counted,
-        as for the convolutions."""
-        total = 0
-        for p, steps in self.levels:
-            h, w = plane_h // p, plane_w // p
-            n = (h - 2) * (w - 2)
-            total += steps * (2 * (h * h * w + h * w * w) + UNKNOWNS * UNKNOWNS * n + UNKNOWNS * n)
-        return total
 
     def forward(self, older, newer):
         """older, newer: [B, 3, H, W] projected frames (XY, XZ, YZ) -> [B, FEATURES]."""

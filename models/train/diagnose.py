@@ -16,7 +16,10 @@ With `--readout`, instead: the drone's direct alignment (the `-sparse` levels) r
 planes (0 XY, 1 XZ, 2 YZ) of every pair, its features' linear readout fitted by least squares on
 the training split and scored on the split (MODEL_CARD.md, "Why the drone is still short": the
 open floor against the arena): T_error, T_error with the true rotations, and the correlation of
-each translation axis with the truth.
+each translation axis with the truth. On the boresight plane alone with consecutive pairs the
+features are the dataset's (`tensors/align.npy`, lidarpose-core's stage); other planes and
+`--stride` need pairs the dataset does not export, and run the PyTorch prototype of the
+stage (align.py, used by nothing else).
 
     .venv/bin/python diagnose.py --data ../../out/dsarena240 --readout 2
 
@@ -41,15 +44,15 @@ def decomposition(checkpoint, root, split):
     import torch
 
     from export import load
-    from train import run_sequence, to_metres
+    from train import inputs, run_sequence, to_metres
 
     model, ck = load(checkpoint)
     scenario = "lunar-descent" if ck["projection"]["normalization"] == "range_scaled" else "drone-mockup"
-    seqs, projection = data.load(root, split, scenario)
+    seqs, projection = data.load(root, split, scenario, model.takes_align)
     torch.set_num_threads(2)
     rows, err, gt = [], [], []
     for s in seqs:
-        pred = to_metres(run_sequence(model, s, {s.name: torch.from_numpy(np.ascontiguousarray(s.images))}), s, projection)
+        pred = to_metres(run_sequence(model, s, inputs([s])), s, projection)
         truth = s.targets_m
 
         def drift(cols):
@@ -88,18 +91,15 @@ def strided(seqs, n):
     return out
 
 
-def readout(root, split, planes, stride=1):
-    """T_error of the alignment features' least-squares readout (drone, fitted on train), on
-    pairs `stride` sweeps apart."""
+def prototype_features(projection, planes):
+    """Per sequence, the alignment features of its pairs on `planes` by the PyTorch prototype
+    of the core's stage (align.py, with the -sparse levels): for the pairs and planes that
+    the dataset does not export."""
     import torch
 
     from align import DirectAlignment
     from presets import SPARSE_LEVELS
 
-    torch.set_num_threads(2)
-    train, projection = data.load(root, "train", "drone-mockup")
-    scored, _ = data.load(root, split, "drone-mockup")
-    train, scored = strided(train, stride), strided(scored, stride)
     h, w = projection["plane_h"], projection["plane_w"]
     layers = [DirectAlignment(h, w, SPARSE_LEVELS, p) for p in planes]
 
@@ -108,6 +108,29 @@ def readout(root, split, planes, stride=1):
         with torch.no_grad():
             return torch.cat([torch.cat([layer(b[:, 0], b[:, 1]) for layer in layers], dim=1)
                               for b in pairs.split(256)]).double().numpy()
+
+    return features
+
+
+def readout(root, split, planes, stride=1):
+    """T_error of the alignment features' least-squares readout (drone, fitted on train), on
+    pairs `stride` sweeps apart."""
+    import torch
+
+    from presets import boresight_plane
+
+    torch.set_num_threads(2)
+    projection = data.projection_of(root, "train", "drone-mockup")
+    if stride == 1 and planes == [boresight_plane(projection)]:
+        # The dataset's features: the core's stage with the drone profile's (-sparse) levels.
+        train, _ = data.load(root, "train", "drone-mockup", align=True)
+        scored, _ = data.load(root, split, "drone-mockup", align=True)
+        source, features = "the dataset's (tensors/align.npy)", lambda s: s.align.astype(np.float64)
+    else:
+        train, _ = data.load(root, "train", "drone-mockup")
+        scored, _ = data.load(root, split, "drone-mockup")
+        train, scored = strided(train, stride), strided(scored, stride)
+        source, features = "the PyTorch prototype's (align.py)", prototype_features(projection, planes)
 
     x = np.concatenate([features(s) for s in train])
     mean, std = x.mean(axis=0), x.std(axis=0) + 1e-12
@@ -124,9 +147,9 @@ def readout(root, split, planes, stride=1):
                      metrics.trajectory_errors(true_rot, truth)["t_error_pct"]]
                     + [np.corrcoef(pred[:, 9 + i], truth[:, 9 + i])[0, 1] for i in range(3)])
     m = np.mean(rows, axis=0)
-    print(f"alignment readout of planes {planes}, stride {stride}, on {root} ({split}, {len(scored)} sequences): T_error mean "
-          f"{m[0]:.2f} %, with the true rotations {m[1]:.2f} %; translation correlation x / y / z "
-          f"{m[2]:.2f} / {m[3]:.2f} / {m[4]:.2f}")
+    print(f"alignment readout of planes {planes}, stride {stride}, on {root} ({split}, {len(scored)} sequences; "
+          f"features: {source}): T_error mean {m[0]:.2f} %, with the true rotations {m[1]:.2f} %; "
+          f"translation correlation x / y / z {m[2]:.2f} / {m[3]:.2f} / {m[4]:.2f}")
     spread = 1000 * np.concatenate([s.targets_m[:, 9:] for s in scored]).std(axis=0)
     print(f"  the motion's spread per pair x / y / z (mm): {' / '.join(f'{v:.1f}' for v in spread)}")
 

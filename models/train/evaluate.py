@@ -7,6 +7,8 @@ against predicting no rotation, the translation error by range band, and the bia
 With `--readout-only` the checkpoint's preset is rebuilt untrained and only the direct
 alignment's linear readout is fitted on the training split (train.init_readout): the
 ablation that shows what the learned layers add to the geometric layer.
+
+The alignment presets read the dataset's alignment features (`tensors/align.npy`).
 """
 import argparse
 import json
@@ -18,8 +20,8 @@ import torch
 import data
 import metrics
 from export import load
-from presets import build
-from train import init_readout, run_sequence, target_normalization, to_metres
+from presets import PRESETS, build
+from train import init_readout, inputs, run_sequence, target_normalization, to_metres
 
 
 def angle_deg(v):
@@ -43,21 +45,23 @@ def main():
     a = ap.parse_args()
     model, ck = load(a.checkpoint)
     scenario = a.scenario or ("lunar-descent" if ck["projection"]["normalization"] == "range_scaled" else "drone-mockup")
+    aligned = bool(PRESETS[ck["preset"]].align)
     if a.readout_only:
-        train_seqs, _ = data.load(a.data, "train", scenario)
+        if not aligned:
+            raise SystemExit(f"{ck['preset']} has no alignment to read out")
+        train_seqs, _ = data.load(a.data, "train", scenario, align=True)
         mean, std = target_normalization(np.concatenate([s.targets for s in train_seqs]))
         model = build(ck["preset"], ck["projection"], mean, std)
-        init_readout(model, train_seqs, {s.name: torch.from_numpy(np.ascontiguousarray(s.images)) for s in train_seqs}, mean, std)
+        init_readout(model, train_seqs, mean, std)
         model.eval()
         ck = dict(ck, preset=ck["preset"] + " (alignment readout only)")
-    seqs, projection = data.load(a.data, a.split, scenario)
+    seqs, projection = data.load(a.data, a.split, scenario, aligned)
     if projection != ck["projection"]:
         raise ValueError("the split was made with another projection than the model's")
     torch.set_num_threads(2)
     rows, rot_model, rot_zero, bands, resid = [], [], [], {}, []
     for s in seqs:
-        images_t = {s.name: torch.from_numpy(np.ascontiguousarray(s.images))}
-        pred = to_metres(run_sequence(model, s, images_t), s, projection)
+        pred = to_metres(run_sequence(model, s, inputs([s])), s, projection)
         rows.append(metrics.trajectory_errors(pred, s.targets_m))
         n = len(pred)
         for i, (p, g, sc) in enumerate(zip(pred, s.targets_m, s.scales)):

@@ -1,7 +1,10 @@
-"""Export a trained preset to ONNX per the model contract (DESIGN.md):
-inputs `image` [1,1,6H,W] and, for the LSTM presets, `h0`, `c0` [layers,1,hidden];
-outputs `pose` [1,12] (eq. 3, raw: R column-major, t in metres or in units of the pair
-scale) and `h1`, `c1`. metadata_props carry the contract version and the projection.
+"""Export a trained preset to ONNX per the model contract (DESIGN.md), version 2:
+inputs `image` [1,1,6H,W], for the alignment presets `align` [1,9] (the raw features of
+lidarpose-core's direct alignment, computed by the engine before the graph), and for the
+LSTM presets `h0`, `c0` [layers,1,hidden]; outputs `pose` [1,12] (eq. 3, raw: R
+column-major, t in metres or in units of the pair scale) and `h1`, `c1`. metadata_props
+carry the contract version, the projection and, with an alignment, the stage's plane and
+pyramid (`lidarpose.align_plane`, `lidarpose.align_levels`).
 
     .venv/bin/python export.py --checkpoint runs/flight-lunar/best.pt --out ../flight.onnx
 """
@@ -12,9 +15,9 @@ from pathlib import Path
 import onnx
 import torch
 
-from presets import build
+from presets import align_levels, boresight_plane, build
 
-CONTRACT = "1"
+CONTRACT = "2"
 
 
 def load(checkpoint: Path):
@@ -29,13 +32,16 @@ def load(checkpoint: Path):
 def export(model, ck, out: Path):
     p = ck["projection"]
     h6, w = 6 * p["plane_h"], p["plane_w"]
-    image = torch.zeros(1, 1, h6, w)
+    args, inputs, outputs = [torch.zeros(1, 1, h6, w)], ["image"], ["pose"]
+    if model.takes_align:
+        args.append(model.align_mean.reshape(1, -1).clone())
+        inputs.append("align")
     if model.lstm is not None:
         layers, hidden = model.preset.lstm_layers, model.preset.lstm_hidden
-        h0 = torch.zeros(layers, 1, hidden)
-        args, inputs, outputs = (image, h0, h0.clone()), ["image", "h0", "c0"], ["pose", "h1", "c1"]
-    else:
-        args, inputs, outputs = (image,), ["image"], ["pose"]
+        args += [torch.zeros(layers, 1, hidden), torch.zeros(layers, 1, hidden)]
+        inputs += ["h0", "c0"]
+        outputs += ["h1", "c1"]
+    args = tuple(args)
     torch.onnx.export(model, args, str(out), input_names=inputs, output_names=outputs, opset_version=17, dynamo=False)
     m = onnx.load(str(out))
     meta = {
@@ -54,27 +60,44 @@ def export(model, ck, out: Path):
         "lidarpose.seed": str(ck.get("seed", 0)),
         "lidarpose.epoch": str(ck.get("epoch", -1)),
     }
+    if model.takes_align:
+        # The engine's alignment stage: the boresight plane (0 XY, 1 XZ, 2 YZ) and the
+        # pyramid, "cell x steps" per level, coarse to fine.
+        meta["lidarpose.align_plane"] = str(boresight_plane(p))
+        meta["lidarpose.align_levels"] = align_levels(model.preset)
     for k, v in meta.items():
         entry = m.metadata_props.add()
         entry.key, entry.value = k, v
     onnx.checker.check_model(m)
     onnx.save(m, str(out))
-    check_against_torch(model, args, out)
+    check_against_torch(model, args, inputs, out)
     return out.stat().st_size
 
 
-def check_against_torch(model, args, out: Path):
-    """The exported graph must reproduce the PyTorch model (on a random image and state)."""
+def check_against_torch(model, args, names, out: Path):
+    """The exported graph must reproduce the PyTorch model (on a random image, alignment
+    features and state)."""
     import numpy as np
     import onnxruntime as ort
 
     g = torch.Generator().manual_seed(0)
-    probe = tuple(torch.rand(a.shape, generator=g) * (1.0 if i == 0 else 0.2) for i, a in enumerate(args))
+    probe = []
+    for name, a in zip(names, args):
+        if name == "image":
+            probe.append(torch.rand(a.shape, generator=g))
+        elif name == "align":
+            # Raw features about the training split's spread (some past the ±8 clamp).
+            probe.append(model.align_mean + model.align_std * 3.0 * torch.randn(a.shape, generator=g))
+        else:
+            probe.append(torch.rand(a.shape, generator=g) * 0.2)
+    probe = tuple(probe)
     with torch.no_grad():
         want = model(*probe)
     want = want if isinstance(want, tuple) else (want,)
     sess = ort.InferenceSession(str(out), providers=["CPUExecutionProvider"])
-    feeds = {i.name: p.numpy() for i, p in zip(sess.get_inputs(), probe)}
+    if [i.name for i in sess.get_inputs()] != list(names):
+        raise SystemExit(f"{out}: inputs {[i.name for i in sess.get_inputs()]}, the contract has {list(names)}")
+    feeds = {n: p.numpy() for n, p in zip(names, probe)}
     got = sess.run(None, feeds)
     worst = max(float(np.abs(gv - wv.numpy()).max()) for gv, wv in zip(got, want))
     if worst > 1e-4:

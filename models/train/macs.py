@@ -1,6 +1,12 @@
-"""Parameters and multiply-accumulates per frame (one single-step call) of each preset at a
-projection's plane size, counted from the layers' shapes (Conv2d, Linear, LSTM, and the direct alignment's matrix
-products).
+"""Parameters and multiply-accumulates per frame (one single-step call) of each preset's
+graph at a projection's plane size, counted from the layers' shapes (Conv2d, Linear, LSTM).
+
+Since model contract 2 the direct alignment runs in lidarpose-core before the graph (its
+features are the `align` input), so it is not in the count; for the alignment presets the
+line also gives what its matrix products cost inside the contract-1 graph (the two banded
+warps of the map and of its mask and the 6 × 6 normal equations per step), the figure that
+the earlier model card counted in. The core's stage is timed, not counted
+(capi/examples/profile_ops.rs).
 
     .venv/bin/python macs.py --plane 64x64 --preset flight
 """
@@ -9,7 +15,9 @@ import argparse
 import torch
 from torch import nn
 
-from presets import PRESETS, PoseNet, count
+from presets import ALIGN_FEATURES, PRESETS, PoseNet, count
+
+UNKNOWNS = 6  # the alignment's Gauss–Newton unknowns: δ_r, δ_c, c, α, β, γ
 
 
 def macs(model, image):
@@ -33,15 +41,26 @@ def macs(model, image):
             mod.register_forward_hook(linear)
         elif isinstance(mod, nn.LSTM):
             mod.register_forward_hook(lstm)
+    args = [image]
+    if model.takes_align:
+        args.append(torch.zeros(1, ALIGN_FEATURES))
+    if model.lstm is not None:
+        z = torch.zeros(model.preset.lstm_layers, 1, model.preset.lstm_hidden)
+        args += [z, z]
     with torch.no_grad():
-        if model.lstm is not None:
-            z = torch.zeros(model.preset.lstm_layers, 1, model.preset.lstm_hidden)
-            model(image, z, z)
-        else:
-            model(image)
-    if model.align is not None:
-        total.append(model.align.macs(model.plane_h, model.plane_w))
+        model(*args)
     return sum(total)
+
+
+def contract1_align_macs(levels, plane_h, plane_w):
+    """The alignment's matrix products per pair as the contract-1 graph ran them (align.py):
+    per step, two warps W_r · a · W_cᵀ of the map and its mask, and the normal equations."""
+    total = 0
+    for p, steps in levels:
+        h, w = plane_h // p, plane_w // p
+        n = (h - 2) * (w - 2)
+        total += steps * (2 * (h * h * w + h * w * w) + UNKNOWNS * UNKNOWNS * n + UNKNOWNS * n)
+    return total
 
 
 def main():
@@ -53,7 +72,11 @@ def main():
     torch.set_num_threads(1)
     for name in a.preset:
         model = PoseNet(PRESETS[name], h, w, [0.0] * 12, [1.0] * 12).eval()
-        print(f"{name} at {h}x{w} planes: {count(model):,} parameters, {macs(model, torch.zeros(1, 1, 6 * h, w)) / 1e6:.1f} M MACs per frame")
+        line = f"{name} at {h}x{w} planes: {count(model):,} parameters, {macs(model, torch.zeros(1, 1, 6 * h, w)) / 1e6:.1f} M MACs per frame"
+        if model.takes_align:
+            line += (f" in the graph; the direct alignment runs in lidarpose-core before it (in the contract-1 graph "
+                     f"its products were {contract1_align_macs(model.preset.align, h, w) / 1e6:.1f} M more)")
+        print(line)
 
 
 if __name__ == "__main__":

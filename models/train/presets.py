@@ -5,6 +5,10 @@ twins are the earlier designs, kept so that their runs and models stay loadable.
 Every preset maps the model contract's input `image` [B, 1, 6H, W] (the pair I_{k-1,k},
 I_{k-1} above I_k, eq. 6 and §3.4) to the 12 values of eq. 3, `[r11 r21 r31 r12 r22 r32
 r13 r23 r33 t1 t2 t3]`, carrying LSTM state (h, c) [layers, B, hidden] where it has one.
+The presets with a direct alignment also take its nine raw features, `align` [B, 9]
+(contract 2): the alignment itself runs in lidarpose-core (`core/src/align/`), and the
+dataset exports its features per pair (`tensors/align.npy`), so the network never computes
+them.
 """
 from dataclasses import dataclass
 
@@ -12,8 +16,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from align import FEATURES as ALIGN_FEATURES
-from align import DirectAlignment
+# The direct alignment's features per pair (lidarpose-core's `align::FEATURES`): u_r, u_c, c,
+# α, β, γ, the last fit's rms residual, the fraction of pixels used, the first fit's rms.
+ALIGN_FEATURES = 9
 
 
 @dataclass(frozen=True)
@@ -40,10 +45,12 @@ class Preset:
     correlation: int = 0
     # The correlation layer's cell size in pixels (1: full resolution).
     correlation_pool: int = 1
-    # The direct alignment of the boresight plane pair (align.DirectAlignment): its features go
-    # into FC1 and, through a linear layer, straight onto the head's output, so the learned
-    # layers correct a geometric estimate instead of forming one. Empty: none; otherwise its
-    # pyramid, (cell size, Gauss–Newton steps) per level.
+    # The direct alignment of the boresight plane pair (lidarpose-core's `align` stage, the
+    # `align` input of contract 2): its features go into FC1 and, through a linear layer,
+    # straight onto the head's output, so the learned layers correct a geometric estimate
+    # instead of forming one. Empty: none; otherwise its pyramid, (cell size, Gauss–Newton
+    # steps) per level (exported as `lidarpose.align_levels`; the dataset's features must
+    # have been made with the same).
     align: tuple = ()
 
 
@@ -137,10 +144,11 @@ class PairCorrelation(nn.Module):
 
 
 class PoseNet(nn.Module):
-    """CNN (+ LSTM) of a preset. `forward(image, h, c)` takes a batch of single steps;
-    `sequence(images, state)` runs [B, T, 1, 6H, W] for training."""
+    """CNN (+ LSTM) of a preset. `forward(image[, align][, h, c])` takes a batch of single
+    steps (the contract's inputs in order); `sequence(images, align, state)` runs
+    [B, T, 1, 6H, W] (and the features [B, T, 9]) for training."""
 
-    def __init__(self, preset: Preset, plane_h: int, plane_w: int, target_mean, target_std, boresight=0):
+    def __init__(self, preset: Preset, plane_h: int, plane_w: int, target_mean, target_std):
         super().__init__()
         self.preset = preset
         self.plane_h, self.plane_w = plane_h, plane_w
@@ -166,16 +174,17 @@ class PoseNet(nn.Module):
             skips += self.corr.features
         else:
             self.corr = None
+        self.takes_align = bool(preset.align)
+        for p, _ in preset.align:
+            if plane_h % p or plane_w % p:
+                raise ValueError(f"planes {plane_h}x{plane_w} do not divide into the alignment's {p}x{p} cells")
         if preset.align:
-            self.align = DirectAlignment(plane_h, plane_w, preset.align, boresight)
             # A fixed standardization of the features (set from the training split by
             # train.init_readout, with the least-squares readout `align_out`).
             self.register_buffer("align_mean", torch.zeros(ALIGN_FEATURES))
             self.register_buffer("align_std", torch.ones(ALIGN_FEATURES))
             self.align_out = nn.Linear(ALIGN_FEATURES, 12)
             skips += ALIGN_FEATURES
-        else:
-            self.align = None
         self.fc1 = nn.Sequential(nn.Linear(c_in * h * w + skips, preset.fc), nn.ReLU(inplace=True))
         if preset.lstm_layers:
             self.lstm = nn.LSTM(preset.fc, preset.lstm_hidden, preset.lstm_layers, batch_first=True)
@@ -193,8 +202,13 @@ class PoseNet(nn.Module):
         self.register_buffer("target_mean", torch.as_tensor(target_mean, dtype=torch.float32))
         self.register_buffer("target_std", torch.as_tensor(target_std, dtype=torch.float32))
 
-    def features(self, image):
+    def features(self, image, align=None):
+        """image [B, 1, 6H, W] and, for an alignment preset, its raw features [B, 9] -> FC1's
+        output and the readout of the alignment (None without one)."""
         b = image.shape[0]
+        if self.takes_align != (align is not None):
+            raise ValueError(f"preset {self.preset.name} " + ("takes" if self.takes_align else "has no")
+                             + " alignment features (align)")
         if self.preset.two_channel:
             older, newer = self.pair(image)
             if self.preset.pooled_skips:
@@ -205,10 +219,10 @@ class PoseNet(nn.Module):
         x, pooled, direct = image, [], None
         if self.corr is not None:
             pooled.append(self.corr_norm(self.corr(older, newer)))
-        if self.align is not None:
+        if self.takes_align:
             # Standardized and clipped, so that a pair the alignment could not fit cannot
             # blow up the layers after it.
-            a = self.aligned(older, newer)
+            a = self.standardized(align)
             pooled.append(a)
             direct = self.align_out(a)
         for block in self.cnn:
@@ -223,14 +237,9 @@ class PoseNet(nn.Module):
         """image [B, 1, 6H, W] -> I_{k-1}, I_k, each [B, 1, 3H, W]."""
         return image.reshape(image.shape[0], 2, 3 * self.plane_h, self.plane_w).split(1, dim=1)
 
-    def raw_alignment(self, older, newer):
-        """The alignment features of a batch of pairs, as the layer gives them."""
-        b = older.shape[0]
-        return self.align(older.reshape(b, 3, self.plane_h, self.plane_w), newer.reshape(b, 3, self.plane_h, self.plane_w))
-
-    def aligned(self, older, newer):
-        """The standardized, clipped alignment features of a batch of pairs."""
-        return ((self.raw_alignment(older, newer) - self.align_mean) / self.align_std).clamp(-8.0, 8.0)
+    def standardized(self, align):
+        """The raw alignment features [..., 9] standardized and clipped to ±8."""
+        return ((align - self.align_mean) / self.align_std).clamp(-8.0, 8.0)
 
     def normalized(self, out, direct=None):
         out = out[..., :12]
@@ -239,22 +248,30 @@ class PoseNet(nn.Module):
     def denormalize(self, y):
         return y * self.target_std + self.target_mean
 
-    def sequence(self, images, state=None):
-        """images [B, T, 1, 6H, W] -> normalized outputs [B, T, 12], new state."""
+    def sequence(self, images, align=None, state=None):
+        """images [B, T, 1, 6H, W] and raw alignment features [B, T, 9] (alignment presets;
+        None otherwise) -> normalized outputs [B, T, 12], new state."""
         b, t = images.shape[:2]
-        f, direct = self.features(images.reshape(b * t, *images.shape[2:]))
+        flat = None if align is None else align.reshape(b * t, align.shape[-1])
+        f, direct = self.features(images.reshape(b * t, *images.shape[2:]), flat)
         f = f.reshape(b, t, -1)
         direct = None if direct is None else direct.reshape(b, t, 12)
         if self.lstm is not None:
             f, state = self.lstm(f, state)
         return self.normalized(self.head(f), direct), state
 
-    def forward(self, image, h=None, c=None):
-        """One step, as exported: image [B,1,6H,W], h/c [layers,B,hidden] -> pose [B,12], h1, c1."""
-        f, direct = self.features(image)
+    def forward(self, image, *inputs):
+        """One step, as exported, the contract's inputs in order: image [B,1,6H,W], align
+        [B,9] (alignment presets), h/c [layers,B,hidden] (LSTM presets) -> pose [B,12], h1, c1."""
+        if self.takes_align and not inputs:
+            raise ValueError(f"preset {self.preset.name} takes alignment features (align) after the image")
+        align, state = (inputs[0], inputs[1:]) if self.takes_align else (None, inputs)
+        f, direct = self.features(image, align)
         if self.lstm is None:
+            if state:
+                raise ValueError(f"preset {self.preset.name} has no LSTM state")
             return self.denormalize(self.normalized(self.head(f), direct))
-        y, (h1, c1) = self.lstm(f.unsqueeze(1), (h, c))
+        y, (h1, c1) = self.lstm(f.unsqueeze(1), tuple(state) if state else None)  # no state: zero
         return self.denormalize(self.normalized(self.head(y[:, 0]), direct)), h1, c1
 
 
@@ -267,8 +284,12 @@ def boresight_plane(projection):
 
 def build(preset_name, projection, mean, std):
     """The network of a preset for a projection (as train.py, export.py and evaluate.py make it)."""
-    return PoseNet(PRESETS[preset_name], projection["plane_h"], projection["plane_w"], mean, std,
-                   boresight_plane(projection))
+    return PoseNet(PRESETS[preset_name], projection["plane_h"], projection["plane_w"], mean, std)
+
+
+def align_levels(preset):
+    """`lidarpose.align_levels` of a preset: "cell x steps" per level, coarse to fine."""
+    return ",".join(f"{p}x{s}" for p, s in preset.align)
 
 
 def count(model):

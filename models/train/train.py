@@ -5,6 +5,9 @@ early stopping on the validation split, then export ONNX (see export.py).
         --preset flight --out runs/flight-lunar
 
 Writes runs/<name>/: best.pt, history.json, loss.png, val_metrics.json.
+
+The alignment presets read each pair's direct-alignment features from the dataset
+(`tensors/align.npy`, made by lidarpose-core's `align` stage, as in flight).
 """
 import argparse
 import json
@@ -35,17 +38,23 @@ class Streams:
         self.fresh = [True] * batch
         self.state = None
 
-    def next_chunk(self, length, images_t):
+    def next_chunk(self, length, inputs_t):
+        """The next chunk of every stream: images [B, T, 1, 6H, W], alignment features
+        [B, T, 9] (None without), targets [B, T, 12], mask [B, T] and the carried state."""
         b = len(self.cur)
         for i in range(b):
             if self.pos[i] >= len(self.seqs[self.cur[i]].targets):
                 self.cur[i], self.pos[i], self.fresh[i] = self.rng.randrange(len(self.seqs)), 0, True
         shape = self.seqs[0].images.shape[1:]
         x, y, m = torch.zeros((b, length, *shape)), torch.zeros((b, length, 12)), torch.zeros((b, length))
+        a = None if self.seqs[0].align is None else torch.zeros((b, length, self.seqs[0].align.shape[1]))
         for i in range(b):
             s, t0 = self.seqs[self.cur[i]], self.pos[i]
             k = min(length, len(s.targets) - t0)
-            x[i, :k] = images_t[s.name][t0 : t0 + k]
+            images, align = inputs_t[s.name]
+            x[i, :k] = images[t0 : t0 + k]
+            if a is not None:
+                a[i, :k] = align[t0 : t0 + k]
             y[i, :k] = torch.from_numpy(s.targets[t0 : t0 + k])
             m[i, :k] = 1.0
             self.pos[i] += length
@@ -54,7 +63,7 @@ class Streams:
             keep = torch.tensor([0.0 if f else 1.0 for f in self.fresh]).view(1, b, 1)
             state = tuple(t * keep for t in state)
         self.fresh = [False] * b
-        return x, y, m, state
+        return x, a, y, m, state
 
     def keep(self, state):
         self.state = None if state is None else tuple(t.detach() for t in state)
@@ -82,22 +91,31 @@ def pose_loss(out, target, mask, t_weight):
     return (per * mask).sum() / mask.sum().clamp(min=1.0)
 
 
-def init_readout(model, seqs, images_t, mean, std):
+def inputs(seqs):
+    """Per sequence name, its images and alignment features (None if not loaded) as tensors."""
+    return {s.name: (torch.from_numpy(np.ascontiguousarray(s.images)),
+                     None if s.align is None else torch.from_numpy(np.ascontiguousarray(s.align)))
+            for s in seqs}
+
+
+def init_readout(model, seqs, mean, std):
     """Start the alignment presets from the alignment's linear readout: standardize its
-    features over the training split, fit `align_out` to the normalized targets by least
-    squares, and zero the head's last layer, so that the first step's prediction is that
-    readout and the learned layers train its correction (an untrained readout learns its
-    O(1) weights at Adam's ~1e-3 per step: after 3 epochs the network was still at 10–12 %
-    val T_error, where the readout alone is at 0.5 %)."""
+    features (the dataset's align.npy) over the training split, fit `align_out` to the
+    normalized targets by least squares, and zero the head's last layer, so that the first
+    step's prediction is that readout and the learned layers train its correction (an
+    untrained readout learns its O(1) weights at Adam's ~1e-3 per step: after 3 epochs the
+    network was still at 10–12 % val T_error, where the readout alone is at 0.5 %)."""
+    if any(s.align is None for s in seqs):
+        raise ValueError("init_readout needs the sequences' alignment features (data.load(..., align=True))")
     with torch.no_grad():
         raw, ys = [], []
         for s in seqs:
-            raw.append(model.raw_alignment(*model.pair(images_t[s.name])))
+            raw.append(torch.from_numpy(s.align))
             ys.append(torch.from_numpy((s.targets - mean) / std))
         raw, ys = torch.cat(raw), torch.cat(ys).float()
         model.align_mean.copy_(raw.mean(dim=0))
         model.align_std.copy_(raw.std(dim=0) + 1e-12)
-        a = ((raw - model.align_mean) / model.align_std).clamp(-8.0, 8.0)
+        a = model.standardized(raw)
         x = torch.cat([a, torch.ones(len(a), 1)], dim=1).double()
         coef = torch.linalg.lstsq(x, ys.double()).solution.float()  # [F + 1, 12]
         model.align_out.weight.copy_(coef[:-1].T)
@@ -110,10 +128,11 @@ def init_readout(model, seqs, images_t, mean, std):
           + " ".join(f"{v:.3f}" for v in resid.tolist()), flush=True)
 
 
-def run_sequence(model, s, images_t):
+def run_sequence(model, s, inputs_t):
     """Predicted eq. 3 values (network units) over a whole sequence, state from zero."""
+    images, align = inputs_t[s.name]
     with torch.no_grad():
-        out, _ = model.sequence(images_t[s.name].unsqueeze(0))
+        out, _ = model.sequence(images.unsqueeze(0), None if align is None else align.unsqueeze(0))
     return model.denormalize(out[0]).numpy()
 
 
@@ -124,11 +143,11 @@ def to_metres(pred, s, projection):
     return pred
 
 
-def evaluate(model, seqs, images_t, projection, t_weight=2.0):
+def evaluate(model, seqs, inputs_t, projection, t_weight=2.0):
     model.eval()
     losses, errs = [], []
     for s in seqs:
-        pred = run_sequence(model, s, images_t)
+        pred = run_sequence(model, s, inputs_t)
         norm = (pred - model.target_mean.numpy()) / model.target_std.numpy()
         tgt = (s.targets - model.target_mean.numpy()) / model.target_std.numpy()
         se = (norm - tgt) ** 2
@@ -165,8 +184,9 @@ def main():
     args.out.mkdir(parents=True, exist_ok=True)
     started = time.time()
 
-    train, projection = data.load(args.data, "train", args.scenario)
-    val, vproj = data.load(args.data, "val", args.scenario)
+    aligned = bool(PRESETS[args.preset].align)
+    train, projection = data.load(args.data, "train", args.scenario, aligned)
+    val, vproj = data.load(args.data, "val", args.scenario, aligned)
     if args.val_sequences:
         val = val[: args.val_sequences]
     if vproj != projection:
@@ -175,9 +195,9 @@ def main():
     model = build(args.preset, projection, mean, std)
     print(f"{args.preset}: {count(model):,} parameters; {len(train)} train / {len(val)} val sequences; "
           f"{sum(len(s.targets) for s in train)} train pairs")
-    images_t = {s.name: torch.from_numpy(np.ascontiguousarray(s.images)) for s in train + val}
-    if model.align is not None:
-        init_readout(model, train, images_t, mean, std)
+    inputs_t = inputs(train + val)
+    if model.takes_align:
+        init_readout(model, train, mean, std)
     opt = torch.optim.Adam(model.parameters(), lr=args.lr)
     mean_t, std_t = torch.from_numpy(mean), torch.from_numpy(std)
     history, best, bad = [], math.inf, 0
@@ -193,8 +213,8 @@ def main():
             frac = min((time.time() - started) / 60 / args.minutes, 1.0)
             for g in opt.param_groups:
                 g["lr"] = args.lr * (0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * frac)))
-            x, y, m, state = streams.next_chunk(args.seq_len, images_t)
-            out, state = model.sequence(x, state)
+            x, a, y, m, state = streams.next_chunk(args.seq_len, inputs_t)
+            out, state = model.sequence(x, a, state)
             streams.keep(state)
             yn = (y - mean_t) / std_t
             loss = pose_loss(out, yn, m, args.t_weight)
@@ -203,7 +223,7 @@ def main():
             torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
             opt.step()
             total, n, done_steps = total + float(loss.detach()), n + 1, done_steps + 1
-        val_loss, errs, val_terr = evaluate(model, val, images_t, projection, args.t_weight)
+        val_loss, errs, val_terr = evaluate(model, val, inputs_t, projection, args.t_weight)
         history.append({"epoch": epoch, "train_loss": total / max(n, 1), "val_loss": val_loss,
                         "val_t_error_pct": val_terr, "seconds": time.time() - t_ep,
                         "elapsed_min": (time.time() - started) / 60, "steps": done_steps})

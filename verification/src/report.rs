@@ -170,7 +170,7 @@ pub fn markdown(reports: &[ScenarioReport], command: &str, machine: &str) -> Str
     let _ = writeln!(s, "\n## Table 6: time per frame\n");
     let _ = writeln!(
         s,
-        "One engine step (projection + network + so3 + refinement where on), serial, {TIMING_FRAMES} frames of the \
+        "One engine step (projection + alignment + network + so3 + refinement where on), serial, {TIMING_FRAMES} frames of the \
          first test descent after its reset frame, wall time, ms.\n"
     );
     let _ = writeln!(s, "| scenario | model | min | p50 | p99 | max | p99/p50 | of which projection p50 | inference p50 | so3 p50 | refinement p50 |");

@@ -1,4 +1,4 @@
-//! Timing budgets: per-frame latency of the engine, split by stage (projection, inference,
+//! Timing budgets: per-frame latency of the engine, split by stage (projection, alignment, inference,
 //! so3, refinement), with a pass or fail against a budget, and an instruction-count mode under
 //! callgrind whose figures are deterministic, so CI can gate on them where wall time on a
 //! shared machine is noise.
@@ -68,6 +68,8 @@ pub struct WallReport {
     pub total: StageStats,
     /// The engine's checks, extrinsic and projection.
     pub projection: StageStats,
+    /// The direct alignment of the boresight planes (contract-2 models).
+    pub align: StageStats,
     /// The network (tract).
     pub inference: StageStats,
     /// so3, scaling and accumulation.
@@ -156,6 +158,7 @@ pub fn wall_report(steps: &[(f64, Estimate)], budget_ms: f64) -> WallReport {
         frames: measured.len(),
         total: StageStats::of(&total),
         projection: StageStats::of(&col(&|s| ns(s.1.times.projection_ns))),
+        align: StageStats::of(&col(&|s| ns(s.1.times.align_ns))),
         inference: StageStats::of(&col(&|s| ns(s.1.times.inference_ns))),
         so3: StageStats::of(&col(&|s| ns(s.1.times.so3_ns))),
         refine: StageStats::of(&col(&|s| ns(s.1.times.refine_ns))),

@@ -164,6 +164,7 @@ fn print_wall(model: &Path, r: &WallReport) {
     for (name, s) in [
         ("step (wall)", r.total),
         ("projection", r.projection),
+        ("alignment", r.align),
         ("inference", r.inference),
         ("so3", r.so3),
         ("refinement", r.refine),
