@@ -532,7 +532,7 @@ pub unsafe extern "C" fn lidarpose_model_digest(handle: *const Handle, out: *mut
 /// The library version, its tract version and the model contract it implements. Static.
 #[no_mangle]
 pub extern "C" fn lidarpose_version() -> *const c_char {
-    const V: &CStr = c"lidarpose 0.1.0 (tract 0.23.10, model contract 1)";
+    const V: &CStr = c"lidarpose 0.1.0 (tract 0.23.10, model contract 2; loads 1 and 2)";
     V.as_ptr()
 }
 

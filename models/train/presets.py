@@ -68,7 +68,7 @@ PRESETS = {
     # a deeper, narrower stack (batch-normalized); an FC bridge; two stacked LSTMs; the head;
     # and the direct alignment of the boresight (XY) pair feeding FC1 and the output. It replaces the
     # correlation layer, and the conv stack is strided from its first layer (8.8 M MACs
-    # against 38 M), which pays for the alignment's time in tract.
+    # against 38 M), which pays for the alignment's time (in tract then, in lidarpose-core now).
     "flight": Preset("flight", ALIGNED_CONVS, 256, 2, 192, 12, True, True, True, align=ALIGN_LEVELS),
     # The shipped CNN-only comparison (Table 5's ablation on the flight network): the same
     # CNN, alignment and FC bridge, the LSTMs replaced by one FC layer of the same width.

@@ -28,7 +28,8 @@ for scenario in $scenarios; do
     lunar-descent) name=lunar models=(../flight.onnx ../cnn_only.onnx) ;;
     drone-mockup) name=drone models=(../flight_drone.onnx ../cnn_only_drone.onnx) ;;
   esac
-  rm -f ../golden/${name}_inputs.npz
+  # The input set stays: golden.py keeps its `align` (onnxruntime's features on the contract-1
+  # graphs, the oracle of the core's alignment) while its images are the same pairs.
   for m in "${models[@]}"; do rm -f "../golden/$(basename "$m" .onnx)_outputs.npz"; done
   $py golden.py --data "$data" --sequence "$(first_test $scenario)" --name $name --models "${models[@]}" --out ../golden
 done
