@@ -144,7 +144,7 @@ proptest! {
             let u = libm::floorf(focal[0] * x / z + 0.5 * f32::from(width));
             let v = libm::floorf(focal[1] * y / z + 0.5 * f32::from(height));
             (u >= 0.0 && u < f32::from(width) && v >= 0.0 && v < f32::from(height))
-                .then(|| (v as usize, u as usize))
+                .then_some((v as usize, u as usize))
         };
         prop_assert_eq!(grid.cell([x, y, z]), want);
     }

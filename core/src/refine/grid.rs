@@ -103,7 +103,7 @@ impl SensorGrid {
                 let u = focal[0] * x / z + 0.5 * cols as f32;
                 let v = focal[1] * y / z + 0.5 * rows as f32;
                 return (u >= 0.0 && u < cols as f32 && v >= 0.0 && v < rows as f32)
-                    .then(|| (v as usize, u as usize));
+                    .then_some((v as usize, u as usize));
             }
             SensorGrid::Spinning {
                 first_elevation_deg,
