@@ -154,25 +154,26 @@ fn at_most_max_arenas_handles_hold_one_and_a_freed_slot_is_reused() {
 }
 
 #[test]
-fn an_arena_whose_blocks_outlive_the_engine_is_retired_until_they_go() {
+fn an_arena_whose_blocks_outlive_it_is_retired_until_they_go() {
+    // A block allocated in a handle's frame scope and still alive when the handle goes (as a
+    // runtime's thread-local cache can hold one on the thread that ran the frames) keeps the
+    // arena retired, not freed; the last block's free, on another thread, gives it back.
+    // (Until issue #18 tract's matrix-product cache on a worker thread made such a block; the
+    // contract-2 graph's warm-up sizes that cache on the heap, so the test makes its own.)
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let before = arena::stats();
-    let bytes = model_bytes("flight.onnx");
-    let cfg = Sensor::FlashLunar.engine_config().with_arena(4 << 20);
-    let (give, take) = std::sync::mpsc::channel();
-    let (done, wait) = std::sync::mpsc::channel::<()>();
-    // The frames run on a worker thread, and the engine comes back to be dropped here: the
-    // worker's runtime cache still holds a block of its arena.
-    let worker = std::thread::spawn(move || {
-        let mut e = Engine::new(&bytes, cfg).expect("init");
-        for (t, pts) in common::lunar_scans(4).iter() {
-            e.step(pts, *t).expect("steps");
-        }
-        give.send(e).expect("hand over");
-        wait.recv().expect("told to end");
-    });
-    let engine = take.recv().expect("the engine");
-    drop(engine);
+    let handle = HandleArena::new(1 << 20)
+        .expect("a slot")
+        .expect("the frame arena is this test's global allocator");
+    let block: Vec<u8> = {
+        let _scope = handle.enter();
+        vec![7u8; 64 << 10]
+    };
+    assert!(
+        handle.stats().in_use >= 64 << 10,
+        "the block is the arena's"
+    );
+    drop(handle);
     let retired = arena::stats();
     assert_eq!(
         retired.arenas,
@@ -180,12 +181,18 @@ fn an_arena_whose_blocks_outlive_the_engine_is_retired_until_they_go() {
         "kept while a block lives"
     );
     assert!(retired.in_use > before.in_use);
-    done.send(()).expect("end the worker");
+    let worker = std::thread::spawn(move || {
+        assert_eq!(
+            block.iter().map(|&b| u64::from(b)).sum::<u64>(),
+            7 * (64 << 10)
+        );
+        drop(block);
+    });
     worker.join().expect("worker");
     let after = arena::stats();
     assert_eq!(
         (after.arenas, after.capacity, after.in_use),
         (before.arenas, before.capacity, before.in_use),
-        "the worker's exit freed the last block, and the region went back"
+        "the last block's free gave the region back"
     );
 }

@@ -23,10 +23,10 @@ import onnxruntime as ort
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def golden_inputs(model: Path, sess: ort.InferenceSession) -> dict:
-    manifest = json.loads((ROOT / "models/golden/manifest.json").read_text())
+def golden_inputs(model: Path, golden: Path, sess: ort.InferenceSession) -> dict:
+    manifest = json.loads((golden / "manifest.json").read_text())
     entry = manifest["models"][model.name]
-    npz = np.load(ROOT / "models/golden" / manifest["inputs"][entry["inputs"]]["file"])
+    npz = np.load(golden / manifest["inputs"][entry["inputs"]]["file"])
     feeds = {}
     for i in sess.get_inputs():
         if i.name == "image":
@@ -49,8 +49,7 @@ def time_ort(sess, feeds, runs):
     return min(t), float(np.median(t))
 
 
-def time_tract(model, files, runs):
-    exe = ROOT / "target/release/examples/profile_ops"
+def time_tract(exe, model, files, runs):
     cmd = [str(exe), str(model), str(runs), "--bench"] + [a for f in files for a in ("--input", f)]
     out = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout)
     return out["min_ms"], out["median_ms"]
@@ -61,12 +60,16 @@ def main():
     ap.add_argument("model", type=Path)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--runs", type=int, default=300)
+    ap.add_argument("--tract-exe", type=Path, default=ROOT / "target/release/examples/profile_ops",
+                    help="the profile_ops example (built with `cargo build --release -p lidarpose-capi --example profile_ops`)")
+    ap.add_argument("--golden", type=Path, default=ROOT / "models/golden",
+                    help="the golden folder whose manifest names the model's input set")
     a = ap.parse_args()
     opts = ort.SessionOptions()
     opts.intra_op_num_threads = 1
     opts.inter_op_num_threads = 1
     sess = ort.InferenceSession(str(a.model), opts, providers=["CPUExecutionProvider"])
-    feeds = golden_inputs(a.model, sess)
+    feeds = golden_inputs(a.model, a.golden, sess)
     with tempfile.TemporaryDirectory() as tmp:
         files = []
         for i in sess.get_inputs():
@@ -76,7 +79,7 @@ def main():
         rows = []
         for r in range(a.rounds):
             o = time_ort(sess, feeds, a.runs)
-            t = time_tract(a.model, files, a.runs)
+            t = time_tract(a.tract_exe, a.model, files, a.runs)
             rows.append((o, t))
             print(f"round {r + 1}: onnxruntime min {o[0]:.3f} median {o[1]:.3f} ms | tract min {t[0]:.3f} median {t[1]:.3f} ms")
     o_min = min(r[0][0] for r in rows)

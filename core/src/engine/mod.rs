@@ -64,6 +64,8 @@ pub struct Engine {
     info: ModelInfo,
     state: TypedSimpleState,
     image_shape: [usize; 4],
+    /// The `image` input, made at init and overwritten by each pair (see `run_pair`).
+    image: Arc<Tensor>,
     /// `h`, `c` carried between frames (recurrent models).
     carried: Option<State>,
     projector: Projector<Vec<f32>>,
@@ -180,6 +182,9 @@ impl Engine {
                 format!("the extrinsic's buffer of {} points", p.max_points),
             )
         })?;
+        let image = Tensor::zero::<f32>(&[1, 1, 6 * p.plane_h, p.plane_w])
+            .map(Arc::new)
+            .map_err(|e| InitError::new(Error::OutOfMemory, format!("the image tensor: {e}")))?;
         let arena = HandleArena::new(cfg.arena_bytes).map_err(|e| {
             let why = match e {
                 Error::OutOfMemory => "the system refused it".into(),
@@ -201,6 +206,7 @@ impl Engine {
             info: loaded.info.clone(),
             state,
             image_shape: [1, 1, 6 * p.plane_h, p.plane_w],
+            image,
             carried,
             projector,
             aligner,

@@ -64,11 +64,21 @@ impl Engine {
     ) -> Result<([f32; 12], Option<State>, f32), Error> {
         let pair = self.projector.pair().ok_or(Error::NoValidPoints)?;
         let scale = pair.scale();
-        let mut image = Tensor::zero::<f32>(&self.image_shape).map_err(inference_error)?;
-        {
-            let mut view = image.try_as_plain_ram_mut().map_err(inference_error)?;
+        // The engine's own image tensor, made at init and written in place: tract drops its
+        // references when a run ends, so it is exclusive again here. Should it not be, a new
+        // one is made (an allocation, never a wrong input).
+        if let Some(t) = Arc::get_mut(&mut self.image) {
+            let mut view = t.try_as_plain_ram_mut().map_err(inference_error)?;
             pair.copy_to(view.as_slice_mut::<f32>().map_err(inference_error)?)?;
+        } else {
+            let mut t = Tensor::zero::<f32>(&self.image_shape).map_err(inference_error)?;
+            {
+                let mut view = t.try_as_plain_ram_mut().map_err(inference_error)?;
+                pair.copy_to(view.as_slice_mut::<f32>().map_err(inference_error)?)?;
+            }
+            self.image = Arc::new(t);
         }
+        let image = TValue::from_const(Arc::clone(&self.image));
         let (raw, state) = self.run_network(image, align.as_ref().map(|a| &a[..]))?;
         Ok((raw, state, scale))
     }
@@ -78,10 +88,10 @@ impl Engine {
     /// non-finite output is refused (`NonFinite`).
     pub(super) fn run_network(
         &mut self,
-        image: Tensor,
+        image: TValue,
         align: Option<&[f32]>,
     ) -> Result<([f32; 12], Option<State>), Error> {
-        let mut inputs: TVec<TValue> = tvec![image.into_tvalue()];
+        let mut inputs: TVec<TValue> = tvec![image];
         if self.aligner.is_some() {
             let features = align.ok_or(Error::BufferSize)?;
             let t = Tensor::from_shape(&[1, ALIGN_FEATURES], features)
@@ -156,7 +166,7 @@ impl Engine {
             (None, _) => None,
         };
         let saved = core::mem::replace(&mut self.carried, run_state);
-        let result = self.run_network(tensor, align);
+        let result = self.run_network(tensor.into_tvalue(), align);
         self.carried = saved;
         let (raw, next) = result?;
         let flat = |t: &Tensor| -> Result<Vec<f32>, Error> {
@@ -184,7 +194,7 @@ impl Engine {
     pub(super) fn infer(&mut self, pair: &[f32]) -> Result<[f32; 12], Error> {
         let align = self.align_features(pair)?;
         let image = Tensor::from_shape(&self.image_shape, pair).map_err(inference_error)?;
-        self.run_network(image, align.as_ref().map(|a| &a[..]))
+        self.run_network(image.into_tvalue(), align.as_ref().map(|a| &a[..]))
             .map(|(raw, _)| raw)
     }
 }
