@@ -226,14 +226,12 @@ impl Sensor {
     }
 
     /// The shipped refinement: Gauss–Newton iterations and the stride over the grid cells.
-    /// The flash's (4, 6) was chosen on the lunar validation split with the contract-2
-    /// network's seed (issue #18; models/MODEL_CARD.md, "Speed and footprint"): T_error
-    /// mean / median / p95 0.06 / 0.04 / 0.12 % as with (6, 6), e^T 0.730 against 0.721 m,
-    /// two Gauss–Newton passes fewer.
+    /// The flash's (4, 6) matched (6, 6) on the lunar validation split in issue #18, but with
+    /// a rotation prior 1° off it let a wrong prior-seeded fit win on one frame of 12
+    /// (4.6 m; `verification/tests/refinement.rs`), so (6, 6) stays.
     pub const fn refine_iterations_stride(self) -> (u8, u16) {
         match self {
-            Sensor::FlashLunar => (4, 6),
-            Sensor::Vlp16Drone => (6, 6),
+            Sensor::FlashLunar | Sensor::Vlp16Drone => (6, 6),
             Sensor::Hdl32e => (16, 2),
         }
     }

@@ -123,8 +123,8 @@ pub fn shipped_rows(scenario: Scenario) -> Vec<RowSpec> {
 
 /// The classical anchor's refinement: the profile's, with at least
 /// [`ANCHOR_MIN_ITERATIONS`] iterations. The profile's count is chosen for the network's seed,
-/// which is far closer than constant velocity's (the flash's went from 6 to 4 in issue #18),
-/// and a cheaper network-seeded setting must not weaken the baseline it is compared with.
+/// which is far closer than constant velocity's (issue #18 tried 4 for the flash), and a
+/// cheaper network-seeded setting must not weaken the baseline it is compared with.
 pub fn anchor_refine(refine: RefineConfig) -> RefineConfig {
     match refine.mode {
         Refinement::Projective { iterations, stride } => RefineConfig {

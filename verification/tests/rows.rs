@@ -1,10 +1,10 @@
 //! The estimator rows of the reports and campaigns: the network-seeded refinement runs with the
-//! sensor profile's setting, and the classical anchor is never weakened below the refinement's
-//! earlier setting of 6 iterations (issue #18 cut the flash's network-seeded count to 4).
+//! sensor profile's setting, and the classical anchor is never weakened below 6 iterations by
+//! a cheaper network-seeded setting (issue #18 tried 4 for the flash).
 
-use lidarpose_core::refine::Refinement;
+use lidarpose_core::refine::{RefineConfig, Refinement};
 use lidarpose_std::sim::Scenario;
-use lidarpose_verify::run::{shipped_rows, RowKind, ANCHOR_MIN_ITERATIONS};
+use lidarpose_verify::run::{anchor_refine, shipped_rows, RowKind, ANCHOR_MIN_ITERATIONS};
 
 fn iterations(mode: Refinement) -> u8 {
     match mode {
@@ -39,6 +39,10 @@ fn the_anchor_keeps_its_iterations_and_the_system_uses_the_profiles() {
             "{scenario:?}"
         );
     }
-    // The flash's network-seeded count is below the anchor's: the rule is not vacuous.
-    assert!(iterations(Scenario::LunarDescent.profile().refine().mode) < ANCHOR_MIN_ITERATIONS);
+    // A cheaper network-seeded setting leaves the anchor at 6; a dearer one carries over.
+    let grid = Scenario::LunarDescent.profile().grid();
+    for (given, want) in [(4u8, ANCHOR_MIN_ITERATIONS), (10, 10)] {
+        let cfg = RefineConfig::projective(grid, given, 6);
+        assert_eq!(iterations(anchor_refine(cfg).mode), want);
+    }
 }
