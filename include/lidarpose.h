@@ -171,7 +171,8 @@ enum lidarpose_status
   LIDARPOSE_STATUS_NO_VALID_POINTS = 4,
   // The range-scaled normalization found no usable scale (median range zero or not finite).
   LIDARPOSE_STATUS_DEGENERATE_SCALE = 5,
-  // The network produced NaN or infinity, or a matrix given to `so3` holds one.
+  // The network produced NaN or infinity, or a matrix given to `so3` holds one (also the
+  // direct alignment's fit, which finite frame images cannot make non-finite).
   LIDARPOSE_STATUS_NON_FINITE = 6,
   // The network's rotation block (a matrix given to `so3`) is numerically rank deficient:
   // no unique rotation is near it.

@@ -21,7 +21,8 @@ pub enum Error {
     NoValidPoints = 4,
     /// The range-scaled normalization found no usable scale (median range zero or not finite).
     DegenerateScale = 5,
-    /// The network produced NaN or infinity, or a matrix given to `so3` holds one.
+    /// The network produced NaN or infinity, or a matrix given to `so3` holds one (also the
+    /// direct alignment's fit, which finite frame images cannot make non-finite).
     NonFinite = 6,
     /// The network's rotation block (a matrix given to `so3`) is numerically rank deficient:
     /// no unique rotation is near it.
