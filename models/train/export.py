@@ -15,9 +15,9 @@ from pathlib import Path
 import onnx
 import torch
 
+from contract import CONTRACT
 from presets import align_levels, boresight_plane, build
 
-CONTRACT = "2"
 
 
 def load(checkpoint: Path):

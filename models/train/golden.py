@@ -28,6 +28,8 @@ import numpy as np
 import onnx
 import onnxruntime as ort
 
+from contract import boresight_plane
+
 
 def sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
@@ -35,12 +37,6 @@ def sha256(path: Path) -> str:
 
 def meta(model_path: Path) -> dict:
     return {p.key: p.value for p in onnx.load(str(model_path), load_external_data=False).metadata_props}
-
-
-def boresight_plane(centre) -> int:
-    """The plane along the window centre's axis (presets.boresight_plane, torch-free)."""
-    axis = max(range(3), key=lambda i: abs(centre[i]))
-    return {2: 0, 1: 1, 0: 2}[axis]
 
 
 def input_names(model_path: Path) -> list:
@@ -131,7 +127,7 @@ def main():
                          f"{tensors / 'align.npy'} is missing")
     for m in aligned:
         md = meta(m)
-        if int(md["lidarpose.align_plane"]) != boresight_plane(projection["centre"]):
+        if int(md["lidarpose.align_plane"]) != boresight_plane(projection):
             raise SystemExit(f"{m}: align_plane {md['lidarpose.align_plane']} is not the projection's boresight plane")
     arrays = {"image": images}
     if align is not None:

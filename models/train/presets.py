@@ -16,9 +16,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-# The direct alignment's features per pair (lidarpose-core's `align::FEATURES`): u_r, u_c, c,
-# α, β, γ, the last fit's rms residual, the fraction of pixels used, the first fit's rms.
-ALIGN_FEATURES = 9
+import contract
+from contract import ALIGN_FEATURES, boresight_plane  # noqa: F401 (boresight_plane: re-exported)
 
 
 @dataclass(frozen=True)
@@ -275,13 +274,6 @@ class PoseNet(nn.Module):
         return self.denormalize(self.normalized(self.head(y[:, 0]), direct)), h1, c1
 
 
-def boresight_plane(projection):
-    """The plane that looks along the boresight (the window centre's axis): XY for the
-    lunar flash (centre on +z), YZ for the drone's VLP-16 (centre on +x)."""
-    axis = max(range(3), key=lambda i: abs(projection["centre"][i]))
-    return {2: 0, 1: 1, 0: 2}[axis]
-
-
 def build(preset_name, projection, mean, std):
     """The network of a preset for a projection (as train.py, export.py and evaluate.py make it)."""
     return PoseNet(PRESETS[preset_name], projection["plane_h"], projection["plane_w"], mean, std)
@@ -289,7 +281,7 @@ def build(preset_name, projection, mean, std):
 
 def align_levels(preset):
     """`lidarpose.align_levels` of a preset: "cell x steps" per level, coarse to fine."""
-    return ",".join(f"{p}x{s}" for p, s in preset.align)
+    return contract.align_levels(preset.align)
 
 
 def count(model):

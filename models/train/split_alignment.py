@@ -20,9 +20,8 @@ import onnx
 import onnx.utils
 import onnxruntime as ort
 
+from contract import CONTRACT, align_levels, boresight_plane
 from presets import PRESETS
-
-CONTRACT = "2"
 
 
 def features_tensor(model: onnx.ModelProto) -> str:
@@ -31,11 +30,6 @@ def features_tensor(model: onnx.ModelProto) -> str:
         if node.op_type == "Sub" and "align_mean" in node.input:
             return next(i for i in node.input if i != "align_mean")
     raise SystemExit("no alignment in this graph (no Sub of align_mean)")
-
-
-def boresight_plane(centre) -> int:
-    axis = max(range(3), key=lambda i: abs(centre[i]))
-    return {2: 0, 1: 1, 0: 2}[axis]
 
 
 def session(path: Path) -> ort.InferenceSession:
@@ -63,10 +57,10 @@ def split(src: Path, tmp: Path):
         if vi.name == feat:
             vi.name = "align"
     preset = PRESETS[meta["lidarpose.preset"]]
-    levels = ",".join(f"{p}x{s}" for p, s in preset.align)
+    levels = align_levels(preset.align)
     meta.update({
         "lidarpose.contract": CONTRACT,
-        "lidarpose.align_plane": str(boresight_plane(json.loads(meta["lidarpose.centre"]))),
+        "lidarpose.align_plane": str(boresight_plane({"centre": json.loads(meta["lidarpose.centre"])})),
         "lidarpose.align_levels": levels,
     })
     del net.metadata_props[:]
