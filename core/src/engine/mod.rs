@@ -63,8 +63,8 @@ pub struct Engine {
     cfg: EngineConfig,
     info: ModelInfo,
     state: TypedSimpleState,
-    image_shape: [usize; 4],
-    /// The `image` input, made at init and overwritten by each pair (see `run_pair`).
+    /// The `image` input [1, 1, 6H, W], made at init and overwritten by each pair (see
+    /// `run_pair`).
     image: Arc<Tensor>,
     /// `h`, `c` carried between frames (recurrent models).
     carried: Option<State>,
@@ -205,7 +205,6 @@ impl Engine {
             cfg,
             info: loaded.info.clone(),
             state,
-            image_shape: [1, 1, 6 * p.plane_h, p.plane_w],
             image,
             carried,
             projector,

@@ -365,8 +365,8 @@ fn check_projection(
     Ok(())
 }
 
-/// tract-linalg registers its generic matrix kernels (the only f64 ones, which the flight
-/// models' direct alignment uses for its normal equations) through `inventory`, from an
+/// tract-linalg registers its generic matrix kernels (the only f64 ones, which the direct
+/// alignment inside a contract-1 model uses for its normal equations) through `inventory`, from an
 /// object file that nothing else references. An ordinary static link of `liblidarpose.a`
 /// into a C program then drops that object, and the graph fails to optimize ("running pass
 /// codegen"; `capi/tests/c_program.rs` caught it). Touching one of its kernels keeps the

@@ -67,16 +67,14 @@ impl Engine {
         // The engine's own image tensor, made at init and written in place: tract drops its
         // references when a run ends, so it is exclusive again here. Should it not be, a new
         // one is made (an allocation, never a wrong input).
-        if let Some(t) = Arc::get_mut(&mut self.image) {
+        if Arc::get_mut(&mut self.image).is_none() {
+            let fresh = Tensor::zero::<f32>(self.image.shape()).map_err(inference_error)?;
+            self.image = Arc::new(fresh);
+        }
+        {
+            let t = Arc::get_mut(&mut self.image).ok_or(Error::Inference)?;
             let mut view = t.try_as_plain_ram_mut().map_err(inference_error)?;
             pair.copy_to(view.as_slice_mut::<f32>().map_err(inference_error)?)?;
-        } else {
-            let mut t = Tensor::zero::<f32>(&self.image_shape).map_err(inference_error)?;
-            {
-                let mut view = t.try_as_plain_ram_mut().map_err(inference_error)?;
-                pair.copy_to(view.as_slice_mut::<f32>().map_err(inference_error)?)?;
-            }
-            self.image = Arc::new(t);
         }
         let image = TValue::from_const(Arc::clone(&self.image));
         let (raw, state) = self.run_network(image, align.as_ref().map(|a| &a[..]))?;
@@ -155,7 +153,7 @@ impl Engine {
             None => self.align_features(image)?,
         };
         let align = align.or(computed.as_ref().map(|a| &a[..]));
-        let tensor = Tensor::from_shape(&self.image_shape, image).map_err(inference_error)?;
+        let tensor = Tensor::from_shape(self.image.shape(), image).map_err(inference_error)?;
         let sized = |shape: &[usize], v: &[f32]| {
             Tensor::from_shape(shape, v).map_err(|_| Error::BufferSize)
         };
@@ -193,7 +191,7 @@ impl Engine {
     /// touching the carried state.
     pub(super) fn infer(&mut self, pair: &[f32]) -> Result<[f32; 12], Error> {
         let align = self.align_features(pair)?;
-        let image = Tensor::from_shape(&self.image_shape, pair).map_err(inference_error)?;
+        let image = Tensor::from_shape(self.image.shape(), pair).map_err(inference_error)?;
         self.run_network(image.into_tvalue(), align.as_ref().map(|a| &a[..]))
             .map(|(raw, _)| raw)
     }
