@@ -8,7 +8,7 @@ use crate::metrics::{metrics, Metrics};
 use lidarpose_core::engine::StageTimes;
 use lidarpose_core::health::Health;
 use lidarpose_core::pose::PoseAccumulator;
-use lidarpose_core::refine::{RefineConfig, Refinement, Refiner};
+use lidarpose_core::refine::{RefineConfig, Refiner};
 use lidarpose_core::{Engine, Error, InitError, RelativePose};
 use lidarpose_std::sim::dataset::{DatasetConfig, Split};
 use lidarpose_std::sim::{Descent, Scenario};
@@ -116,30 +116,10 @@ pub fn shipped_rows(scenario: Scenario) -> Vec<RowSpec> {
         RowSpec {
             label: "refinement (constant velocity)",
             model: lstm,
-            kind: RowKind::Geometric(anchor_refine(refine)),
+            kind: RowKind::Geometric(refine),
         },
     ]
 }
-
-/// The classical anchor's refinement: the profile's, with at least
-/// [`ANCHOR_MIN_ITERATIONS`] iterations. The profile's count is chosen for the network's seed,
-/// which is far closer than constant velocity's (issue #18 tried 4 for the flash), and a
-/// cheaper network-seeded setting must not weaken the baseline it is compared with.
-pub fn anchor_refine(refine: RefineConfig) -> RefineConfig {
-    match refine.mode {
-        Refinement::Projective { iterations, stride } => RefineConfig {
-            mode: Refinement::Projective {
-                iterations: iterations.max(ANCHOR_MIN_ITERATIONS),
-                stride,
-            },
-            ..refine
-        },
-        Refinement::Off => refine,
-    }
-}
-
-/// See [`anchor_refine`]: the refinement's setting before issue #18.
-pub const ANCHOR_MIN_ITERATIONS: u8 = 6;
 
 /// What stops a run.
 #[derive(Debug, thiserror::Error)]
