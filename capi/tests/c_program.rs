@@ -152,6 +152,15 @@ fn c_program_matches_the_rust_engine_and_refuses_bad_input() {
         "the out-of-memory run failed:\n{text}"
     );
 
+    // At most 64 handles hold an arena: the 65th is LIDARPOSE_STATUS_TOO_MANY_HANDLES, and a
+    // freed slot is taken again (natively only: 64 model loads are slow under valgrind).
+    let (ok, text) = run(Command::new(&exe).arg("--handles").arg(&model));
+    println!("{text}");
+    assert!(
+        ok && text.contains("the next refused with TOO_MANY_HANDLES, a freed slot reused"),
+        "the handle-limit run failed:\n{text}"
+    );
+
     let have_valgrind = Command::new("valgrind").arg("--version").output().is_ok();
     if !have_valgrind {
         assert!(

@@ -393,13 +393,60 @@ static int check_out_of_memory(const char *model) {
     return 0;
 }
 
+/* At most 64 handles hold a frame arena at once (the header's memory section): the 65th
+ * lidarpose_new is LIDARPOSE_STATUS_TOO_MANY_HANDLES, names the field and leaves the handle
+ * untouched; freeing one handle lets the next one in. */
+#define HANDLE_LIMIT 64
+static int check_handle_limit(const char *model) {
+    lidarpose_config cfg;
+    lidarpose_config_default(LIDARPOSE_SENSOR_FLASH_LUNAR, &cfg);
+    uint64_t need = 0;
+    CHECK_STATUS(lidarpose_arena_bytes_needed(model, &cfg, &need), LIDARPOSE_STATUS_OK);
+    cfg.arena_bytes = need;
+    lidarpose *held[HANDLE_LIMIT + 1] = {0};
+    int made = 0;
+    lidarpose_status s = LIDARPOSE_STATUS_OK;
+    while (made <= HANDLE_LIMIT) {
+        s = lidarpose_new(model, &cfg, &held[made]);
+        if (s != LIDARPOSE_STATUS_OK) {
+            break;
+        }
+        made++;
+    }
+    CHECK(made == HANDLE_LIMIT, "%d handles made before a refusal, the limit is %d", made, HANDLE_LIMIT);
+    CHECK_STATUS(s, LIDARPOSE_STATUS_TOO_MANY_HANDLES);
+    CHECK_ERROR_NAMES("arena_bytes");
+    lidarpose *untouched = (lidarpose *)0x1;
+    CHECK_STATUS(lidarpose_new(model, &cfg, &untouched), LIDARPOSE_STATUS_TOO_MANY_HANDLES);
+    CHECK(untouched == (lidarpose *)0x1, "handle written on TOO_MANY_HANDLES");
+    if (made > 0) {
+        lidarpose_free(held[made - 1]);
+        held[made - 1] = NULL;
+        CHECK_STATUS(lidarpose_new(model, &cfg, &held[made - 1]), LIDARPOSE_STATUS_OK);
+    }
+    for (int i = 0; i < made; i++) {
+        lidarpose_free(held[i]);
+    }
+    if (failures) {
+        fprintf(stderr, "%d checks failed\n", failures);
+        return 1;
+    }
+    printf("handle limit: %d handles, the next refused with TOO_MANY_HANDLES, a freed slot reused\n",
+           made);
+    return 0;
+}
+
 int main(int argc, char **argv) {
     if (argc == 3 && strcmp(argv[1], "--out-of-memory") == 0) {
         return check_out_of_memory(argv[2]);
     }
+    if (argc == 3 && strcmp(argv[1], "--handles") == 0) {
+        return check_handle_limit(argv[2]);
+    }
     if (argc != 6) {
         fprintf(stderr, "usage: %s MODEL MISMATCHED_MODEL FIXTURE_DIR FRAMES TOLERANCE\n"
-                        "       %s --out-of-memory MODEL\n", argv[0], argv[0]);
+                        "       %s --out-of-memory MODEL\n"
+                        "       %s --handles MODEL\n", argv[0], argv[0], argv[0]);
         return 2;
     }
     const char *model = argv[1], *mismatched = argv[2], *dir = argv[3];
