@@ -87,7 +87,8 @@ def main():
         net, align_path = split(src, a.tmp)
         saved = dict(np.load(inputs_file))
         images = saved["image"]
-        feats = np.stack([session(align_path).run(None, {"image": img[None]})[0][0] for img in images]).astype(np.float32)
+        align_sess = session(align_path)
+        feats = np.stack([align_sess.run(None, {"image": img[None]})[0][0] for img in images]).astype(np.float32)
         if "align" in saved and not np.array_equal(saved["align"], feats):
             raise SystemExit(f"{inputs_file}: its align features differ from {src.name}'s alignment")
         # The pair of graphs reproduces the old graph on the golden inputs.
