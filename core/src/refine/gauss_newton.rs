@@ -5,7 +5,7 @@
 //! `r = n · (A p − m)`, Huber-weighted. With the left perturbation `A ← exp(δ) A`,
 //! `δ = (ω, v)`, the Jacobian row is `[(A p × n)ᵀ, nᵀ]`.
 
-use super::grid::{point, point_normal, SensorGrid};
+use super::grid::{Planes, SensorGrid};
 use nalgebra::{Matrix6, Vector3, Vector6};
 
 /// The Gauss–Newton normal equations of one pass (`H δ = −g`): their sums, not surface normals.
@@ -56,6 +56,48 @@ fn jacobian(q: &Vector3<f32>, n: &Vector3<f32>) -> Vector6<f64> {
     )
 }
 
+/// `Σ w j jᵀ` on the lower triangle and the diagonal, column by column (21 sums, not 36),
+/// each term rounded as nalgebra's `ger` rounds it (`(w j_col) j_row`): the Cholesky solve
+/// and the symmetric eigen decomposition read that triangle only, so they see the same bits
+/// as with `ger`.
+#[derive(Copy, Clone)]
+struct LowerSums([f64; 21]);
+
+impl LowerSums {
+    #[inline(always)]
+    fn add(&mut self, w: f64, j: &Vector6<f64>) {
+        let j: [f64; 6] = (*j).into();
+        let mut sums = self.0.iter_mut();
+        for (col, &jc) in j.iter().enumerate() {
+            let wj = w * jc;
+            for &jr in j.iter().skip(col) {
+                if let Some(s) = sums.next() {
+                    *s += wj * jr;
+                }
+            }
+        }
+    }
+
+    /// The symmetric matrix, the upper triangle mirrored from the lower.
+    fn matrix(&self) -> Matrix6<f64> {
+        let mut h = Matrix6::zeros();
+        let mut sums = self.0.iter();
+        for col in 0..6 {
+            for row in col..6 {
+                if let Some(&s) = sums.next() {
+                    if let Some(v) = h.get_mut((row, col)) {
+                        *v = s;
+                    }
+                    if let Some(v) = h.get_mut((col, row)) {
+                        *v = s;
+                    }
+                }
+            }
+        }
+        h
+    }
+}
+
 /// Tuning of the pass, in units of a cell's footprint at the point's range (`ρ ·` the grid's
 /// angular step), so that one setting holds from 1,200 m to the ground.
 #[derive(Copy, Clone, Debug, PartialEq)]
@@ -75,8 +117,8 @@ pub type Transform = (nalgebra::Matrix3<f32>, Vector3<f32>);
 /// is the cell count over the stride.
 pub fn accumulate(
     sensor: &SensorGrid,
-    source: &[f32],
-    target: &[f32],
+    source: &Planes<'_>,
+    target: &Planes<'_>,
     a: &Transform,
     stride: usize,
     gates: &Gates,
@@ -86,9 +128,10 @@ pub fn accumulate(
     let step = sensor.angular_step();
     let wraps = sensor.wraps();
     let mut out = NormalEquations::empty();
+    let mut h = LowerSums([0.0; 21]);
     let (r_a, t_a) = a;
     for i in (0..rows * cols).step_by(stride.max(1)) {
-        let Some(p) = point(source, i) else {
+        let Some(p) = source.point(i) else {
             continue;
         };
         out.sources += 1;
@@ -99,7 +142,7 @@ pub fn accumulate(
         let rho = q.norm();
         let footprint = rho * step;
         let gate2 = (gates.max_distance * footprint) * (gates.max_distance * footprint);
-        let mut best: Option<(f32, [f32; 3], [f32; 3])> = None;
+        let mut best: Option<(f32, [f32; 3], usize)> = None;
         // The cell and its eight neighbours (wrapping on a spinning sensor, clamped on a
         // pinhole), or the cell alone once the search has settled.
         let (r0, r1) = if search {
@@ -123,31 +166,33 @@ pub fn accumulate(
         for rr in r0..=r1 {
             let row = rr * cols;
             for &cc in window {
-                let Some((m, n)) = point_normal(target, row + cc) else {
+                let Some(m) = target.point_with_normal(row + cc) else {
                     continue;
                 };
                 let (dx, dy, dz) = (q.x - m[0], q.y - m[1], q.z - m[2]);
                 let d = dx * dx + dy * dy + dz * dz;
                 if d <= gate2 && best.is_none_or(|b| d < b.0) {
-                    best = Some((d, m, n));
+                    best = Some((d, m, row + cc));
                 }
             }
         }
-        let Some((_, m, n)) = best else {
+        let Some((_, m, best_cell)) = best else {
             continue;
         };
+        let n = target.normal(best_cell);
         out.matched += 1;
         let n = Vector3::new(n[0], n[1], n[2]);
         let res = f64::from(n.dot(&(q - Vector3::new(m[0], m[1], m[2]))));
         let k = f64::from(gates.huber * footprint);
         let w = if res.abs() <= k { 1.0 } else { k / res.abs() };
         let j = jacobian(&q, &n);
-        out.h.ger(w, &j, &j, 1.0);
+        h.add(w, &j);
         out.g += j * (w * res);
         out.weight += w;
         out.weighted_sq += w * res * res;
         out.range_sum += f64::from(rho);
     }
+    out.h = h.matrix();
     out
 }
 
@@ -155,10 +200,11 @@ pub fn accumulate(
 /// (unit weights; each cell's own normal): the Hessian the registration has once aligned,
 /// from the newer scan's geometry alone, so that it does not depend on how good the seed was.
 /// It measures what the terrain can constrain.
-pub fn self_hessian(sensor: &SensorGrid, source: &[f32], stride: usize) -> NormalEquations {
+pub fn self_hessian(sensor: &SensorGrid, source: &Planes<'_>, stride: usize) -> NormalEquations {
     let mut out = NormalEquations::empty();
+    let mut h = LowerSums([0.0; 21]);
     for i in (0..sensor.cells()).step_by(stride.max(1)) {
-        let Some((p, n)) = point_normal(source, i) else {
+        let Some((p, n)) = source.point_normal(i) else {
             continue;
         };
         let (p, n) = (
@@ -166,11 +212,12 @@ pub fn self_hessian(sensor: &SensorGrid, source: &[f32], stride: usize) -> Norma
             Vector3::new(n[0], n[1], n[2]),
         );
         let j = jacobian(&p, &n);
-        out.h.ger(1.0, &j, &j, 1.0);
+        h.add(1.0, &j);
         out.weight += 1.0;
         out.range_sum += f64::from(p.norm());
         out.matched += 1;
     }
+    out.h = h.matrix();
     out
 }
 

@@ -12,6 +12,7 @@
 use libm::{atan2f, roundf, sqrtf};
 
 /// Floats per cell: the point (x, y, z) and its unit normal (nx, ny, nz); NaN x: empty.
+/// They are stored as planes ([`Planes`]), not interleaved.
 pub const CELL_FLOATS: usize = 6;
 
 /// How a sensor's returns lie on a grid.
@@ -90,6 +91,7 @@ impl SensorGrid {
     }
 
     /// The (row, column) of a point in the sensor frame, if it falls on the grid.
+    #[inline]
     pub fn cell(&self, p: [f32; 3]) -> Option<(usize, usize)> {
         let [x, y, z] = p;
         let (rows, cols) = self.dims();
@@ -99,11 +101,12 @@ impl SensorGrid {
                     return None;
                 }
                 // ⌊t⌋ ∈ [0, n) exactly when t ∈ [0, n), and then ⌊t⌋ is t truncated: no
-                // floor call (NaN fails the comparisons).
+                // floor call (NaN fails the comparisons). Through i32, whose conversion is
+                // cheaper than usize's; the value is in range.
                 let u = focal[0] * x / z + 0.5 * cols as f32;
                 let v = focal[1] * y / z + 0.5 * rows as f32;
                 return (u >= 0.0 && u < cols as f32 && v >= 0.0 && v < rows as f32)
-                    .then_some((v as usize, u as usize));
+                    .then_some((v as i32 as usize, u as i32 as usize));
             }
             SensorGrid::Spinning {
                 first_elevation_deg,
@@ -129,28 +132,71 @@ impl SensorGrid {
         };
         // NaN and out-of-range coordinates fail these comparisons.
         if r >= 0.0 && r < rows as f32 && c >= 0.0 && c < cols as f32 {
-            Some((r as usize, c as usize))
+            Some((r as i32 as usize, c as i32 as usize))
         } else {
             None
         }
     }
 }
 
-/// Reads the point of cell `i` (None: empty or out of range).
-pub fn point(grid: &[f32], i: usize) -> Option<[f32; 3]> {
-    let c = grid.get(i * CELL_FLOATS..i * CELL_FLOATS + 3)?;
-    let p = [*c.first()?, *c.get(1)?, *c.get(2)?];
-    (!p[0].is_nan()).then_some(p)
+/// One grid's storage (`cells · CELL_FLOATS` floats) read as six planes of `cells` floats
+/// each, x, y, z, nx, ny, nz: structure of arrays, so that the passes over it read
+/// contiguous rows. An empty cell has a NaN x; a cell without a normal a NaN nx.
+#[derive(Copy, Clone)]
+pub struct Planes<'a> {
+    xyz: [&'a [f32]; 3],
+    normal: [&'a [f32]; 3],
 }
 
-/// Reads the point and normal of cell `i` (None: empty, no normal, or out of range).
-pub fn point_normal(grid: &[f32], i: usize) -> Option<([f32; 3], [f32; 3])> {
-    let c = grid.get(i * CELL_FLOATS..(i + 1) * CELL_FLOATS)?;
-    if let [x, y, z, nx, ny, nz] = *c {
-        (!x.is_nan() && !nx.is_nan()).then_some(([x, y, z], [nx, ny, nz]))
-    } else {
-        None
+/// `n` floats at plane `k` of `grid`, or none where the storage is short.
+fn plane(grid: &[f32], k: usize, n: usize) -> &[f32] {
+    grid.get(k * n..(k + 1) * n).unwrap_or(&[])
+}
+
+impl<'a> Planes<'a> {
+    /// The planes of a grid of `cells` cells (short storage reads as empty cells).
+    pub fn new(grid: &'a [f32], cells: usize) -> Planes<'a> {
+        let p = |k| plane(grid, k, cells);
+        Planes {
+            xyz: [p(0), p(1), p(2)],
+            normal: [p(3), p(4), p(5)],
+        }
     }
+
+    /// The point of cell `i` (None: empty or out of range).
+    #[inline(always)]
+    pub fn point(&self, i: usize) -> Option<[f32; 3]> {
+        let p = read(&self.xyz, i);
+        (!p[0].is_nan()).then_some(p)
+    }
+
+    /// The point of cell `i` where it also has a normal (None: empty, no normal, or out of
+    /// range): the match candidates, whose normal is read only for the one kept.
+    #[inline(always)]
+    pub fn point_with_normal(&self, i: usize) -> Option<[f32; 3]> {
+        let p = read(&self.xyz, i);
+        let nx = self.normal[0].get(i).copied().unwrap_or(f32::NAN);
+        (!p[0].is_nan() && !nx.is_nan()).then_some(p)
+    }
+
+    /// The normal of cell `i`; NaN where it has none.
+    #[inline(always)]
+    pub fn normal(&self, i: usize) -> [f32; 3] {
+        read(&self.normal, i)
+    }
+
+    /// The point and normal of cell `i` (None: empty, no normal, or out of range).
+    #[inline(always)]
+    pub fn point_normal(&self, i: usize) -> Option<([f32; 3], [f32; 3])> {
+        let (p, n) = (read(&self.xyz, i), read(&self.normal, i));
+        (!p[0].is_nan() && !n[0].is_nan()).then_some((p, n))
+    }
+}
+
+/// Cell `i` of three planes; NaN where out of range (which reads as empty).
+#[inline(always)]
+fn read(planes: &[&[f32]; 3], i: usize) -> [f32; 3] {
+    planes.map(|p| p.get(i).copied().unwrap_or(f32::NAN))
 }
 
 fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
@@ -165,14 +211,60 @@ fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
     ]
 }
 
+fn norm2(a: [f32; 3]) -> f32 {
+    a[0] * a[0] + a[1] * a[1] + a[2] * a[2]
+}
+
+/// The tangent through a cell from its two neighbours along one grid direction (NaN x:
+/// missing): central difference `b − a`, one-sided `centre − a` or `b − centre` at an edge or
+/// a hole, and `None` with both missing. Written as selects, not branches: the pass over the
+/// cells has no data-dependent branch besides the empty-cell test.
+#[inline(always)]
+fn tangent(centre: [f32; 3], a: [f32; 3], b: [f32; 3]) -> ([f32; 3], bool) {
+    let (has_a, has_b) = (!a[0].is_nan(), !b[0].is_nan());
+    let from = if has_a { a } else { centre };
+    let to = if has_b { b } else { centre };
+    (sub(to, from), has_a | has_b)
+}
+
+/// The unit normal of the surface through `centre` and its grid neighbours (left, right,
+/// up, down; NaN x: missing), or NaN where two independent directions are missing.
+#[inline(always)]
+fn normal(
+    centre: [f32; 3],
+    left: [f32; 3],
+    right: [f32; 3],
+    up: [f32; 3],
+    down: [f32; 3],
+) -> [f32; 3] {
+    let (tu, has_u) = tangent(centre, left, right);
+    let (tv, has_v) = tangent(centre, up, down);
+    let n = cross(tu, tv);
+    let len2 = norm2(n);
+    // Parallel tangents (a ridge seen edge-on) give no plane: |a × b| must exceed
+    // 1e-3 |a| |b| (an angle of 0.06°).
+    let scale2 = norm2(tu) * norm2(tv);
+    if has_u && has_v && len2 > 1e-6 * scale2 && len2.is_finite() {
+        let inv = 1.0 / sqrtf(len2);
+        n.map(|v| v * inv)
+    } else {
+        [f32::NAN; 3]
+    }
+}
+
 /// Builds the organized scan of `points` on `sensor` into `grid` (`cells · CELL_FLOATS`
-/// floats): each cell keeps its nearest return, then each filled cell gets the unit normal
-/// of the surface through its grid neighbours (central differences, one-sided at an edge or
-/// a hole; none where two independent directions are missing). Returns the filled cells.
-/// Cost: one pass over the points and two over the cells, whatever the data.
+/// floats, laid out as [`Planes`]): each cell keeps its nearest return, then each filled cell
+/// gets the unit normal of the surface through its grid neighbours (central differences,
+/// one-sided at an edge or a hole; none where two independent directions are missing).
+/// Returns the filled cells. Cost: one pass over the points and two over the cells, whatever
+/// the data.
 pub fn build(sensor: &SensorGrid, points: &[[f32; 3]], grid: &mut [f32]) -> usize {
     grid.fill(f32::NAN);
     let (rows, cols) = sensor.dims();
+    let cells = rows * cols;
+    let (xyz, normals) = grid.split_at_mut(grid.len().min(3 * cells));
+    let (xs, rest) = xyz.split_at_mut(xyz.len().min(cells));
+    let (ys, zs) = rest.split_at_mut(rest.len().min(cells));
     let mut filled = 0;
     for &p in points {
         if !p.iter().all(|v| v.is_finite()) {
@@ -182,68 +274,54 @@ pub fn build(sensor: &SensorGrid, points: &[[f32; 3]], grid: &mut [f32]) -> usiz
             continue;
         };
         let i = r * cols + c;
-        let Some(cell) = grid.get_mut(i * CELL_FLOATS..i * CELL_FLOATS + 3) else {
+        let (Some(x), Some(y), Some(z)) = (xs.get_mut(i), ys.get_mut(i), zs.get_mut(i)) else {
             continue;
         };
-        let range2 = p[0] * p[0] + p[1] * p[1] + p[2] * p[2];
-        if let [x, y, z] = cell {
-            let empty = x.is_nan();
-            if empty || range2 < *x * *x + *y * *y + *z * *z {
-                filled += usize::from(empty);
-                (*x, *y, *z) = (p[0], p[1], p[2]);
-            }
+        let empty = x.is_nan();
+        if empty || norm2(p) < *x * *x + *y * *y + *z * *z {
+            filled += usize::from(empty);
+            (*x, *y, *z) = (p[0], p[1], p[2]);
         }
     }
+    let planes: [&[f32]; 3] = [xs, ys, zs];
+    let (nx, rest) = normals.split_at_mut(normals.len().min(cells));
+    let (ny, nz) = rest.split_at_mut(rest.len().min(cells));
     let wraps = sensor.wraps();
+    // One row of the three coordinate planes; an empty slice above the first row and below
+    // the last, so that those neighbours read as missing.
+    let row_of = |r: usize| -> [&[f32]; 3] {
+        planes.map(|p| p.get(r * cols..(r + 1) * cols).unwrap_or(&[]))
+    };
     for r in 0..rows {
+        let (mid, up, down) = (
+            row_of(r),
+            r.checked_sub(1).map_or([&[][..]; 3], row_of),
+            row_of(r + 1),
+        );
+        let base = r * cols;
         for c in 0..cols {
-            let i = r * cols + c;
-            let Some(centre) = point(grid, i) else {
+            let centre = read(&mid, c);
+            if centre[0].is_nan() {
                 continue;
+            }
+            // Past either end the neighbour is missing (an index beyond the row), except
+            // on a spinning sensor, whose columns wrap around.
+            let (left, right) = match (wraps, c.checked_sub(1)) {
+                (true, Some(l)) if c + 1 == cols => (l, 0),
+                (_, Some(l)) => (l, c + 1),
+                (true, None) => (cols - 1, c + 1),
+                (false, None) => (usize::MAX, c + 1),
             };
-            let at = |rr: Option<usize>, cc: Option<usize>| -> Option<[f32; 3]> {
-                let (rr, cc) = (rr?, cc?);
-                (rr < rows && cc < cols).then_some(())?;
-                point(grid, rr * cols + cc)
-            };
-            let left = if c == 0 && wraps {
-                Some(cols - 1)
-            } else {
-                c.checked_sub(1)
-            };
-            let right = if c + 1 == cols && wraps {
-                Some(0)
-            } else {
-                Some(c + 1)
-            };
-            let tangent = |a: Option<[f32; 3]>, b: Option<[f32; 3]>| match (a, b) {
-                (Some(a), Some(b)) => Some(sub(b, a)),
-                (Some(a), None) => Some(sub(centre, a)),
-                (None, Some(b)) => Some(sub(b, centre)),
-                (None, None) => None,
-            };
-            let tu = tangent(at(Some(r), left), at(Some(r), right));
-            let tv = tangent(at(r.checked_sub(1), Some(c)), at(Some(r + 1), Some(c)));
-            let normal = match (tu, tv) {
-                (Some(a), Some(b)) => {
-                    let n = cross(a, b);
-                    let len2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2];
-                    // Parallel tangents (a ridge seen edge-on) give no plane: |a × b| must
-                    // exceed 1e-3 |a| |b| (an angle of 0.06°).
-                    let scale2 = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
-                        * (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]);
-                    (len2 > 1e-6 * scale2 && len2.is_finite()).then(|| {
-                        let inv = 1.0 / sqrtf(len2);
-                        n.map(|v| v * inv)
-                    })
-                }
-                _ => None,
-            };
-            if let (Some(n), Some(cell)) = (
-                normal,
-                grid.get_mut(i * CELL_FLOATS + 3..(i + 1) * CELL_FLOATS),
-            ) {
-                cell.copy_from_slice(&n);
+            let n = normal(
+                centre,
+                read(&mid, left),
+                read(&mid, right),
+                read(&up, c),
+                read(&down, c),
+            );
+            let i = base + c;
+            if let (Some(a), Some(b), Some(d)) = (nx.get_mut(i), ny.get_mut(i), nz.get_mut(i)) {
+                (*a, *b, *d) = (n[0], n[1], n[2]);
             }
         }
     }

@@ -28,7 +28,7 @@ use crate::pose::RelativePose;
 use gauss_newton::{
     accumulate, apply, self_hessian, smallest_normalized_eigenvalue, solve, Gates, Transform,
 };
-use grid::{build, SensorGrid, CELL_FLOATS};
+use grid::{build, Planes, SensorGrid, CELL_FLOATS};
 
 /// Whether and how to refine.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
@@ -216,9 +216,13 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Refiner<B> {
         self.has_target = false;
     }
 
-    fn half(&self, h: usize) -> &[f32] {
-        let n = self.cfg.sensor.cells() * CELL_FLOATS;
-        self.storage.as_ref().get(h * n..(h + 1) * n).unwrap_or(&[])
+    fn half(&self, h: usize) -> Planes<'_> {
+        let cells = self.cfg.sensor.cells();
+        let n = cells * CELL_FLOATS;
+        Planes::new(
+            self.storage.as_ref().get(h * n..(h + 1) * n).unwrap_or(&[]),
+            cells,
+        )
     }
 
     /// Builds the newer scan's grid from `points` (sensor frame) into the spare half; the
@@ -274,8 +278,8 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Refiner<B> {
             let search = it < SEARCH_ITERATIONS;
             let n = accumulate(
                 &self.cfg.sensor,
-                source,
-                target,
+                &source,
+                &target,
                 &a,
                 usize::from(stride),
                 &gates,
@@ -306,7 +310,7 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Refiner<B> {
         };
         // Degeneracy is a property of the terrain, not of the seed: judged on the newer
         // scan's own Hessian (what the registration has once aligned).
-        let own = self_hessian(&self.cfg.sensor, source, usize::from(stride));
+        let own = self_hessian(&self.cfg.sensor, &source, usize::from(stride));
         let eig = smallest_normalized_eigenvalue(&own) as f32;
         if n.sources == 0 {
             return not_applied(Fallback::NoPoints, inliers, eig, residual);
