@@ -129,6 +129,45 @@
 // final rotation is then usually [`HEALTH_PRIOR_DISAGREES`] too.
 #define LIDARPOSE_HEALTH_PRIOR_OVERRULED (1 << 12)
 
+// Some axis of the estimate is weakly constrained by the terrain: its information
+// ([`Health::refine_axis_information`]) is under [`HEALTH_AXIS_MIN_INFORMATION`], or its
+// standard deviation ([`Health::refine_axis_sigma`]) exceeds [`HEALTH_AXIS_SIGMA_DEG`] or
+// [`HEALTH_AXIS_SIGMA_M`], and
+// [`Health::refine_weak_axes`] says which (`HEALTH_AXIS_*` bits). The other axes may be used:
+// a host gives the weak ones to its filter with their noise inflated, or leaves them out of
+// the update (`crate::refine::observability`). Not in [`HEALTH_UNTRUSTED`]: the whole-estimate
+// verdict on degenerate geometry stays [`HEALTH_DEGENERATE`].
+#define LIDARPOSE_HEALTH_WEAK_AXIS (1 << 13)
+
+// Bits of [`Health::refine_weak_axes`], one per axis of the estimate (its output frame):
+// rotation about x.
+#define LIDARPOSE_HEALTH_AXIS_RX (1 << 0)
+
+// Rotation about y.
+#define LIDARPOSE_HEALTH_AXIS_RY (1 << 1)
+
+// Rotation about z.
+#define LIDARPOSE_HEALTH_AXIS_RZ (1 << 2)
+
+// Translation along x.
+#define LIDARPOSE_HEALTH_AXIS_TX (1 << 3)
+
+// Translation along y.
+#define LIDARPOSE_HEALTH_AXIS_TY (1 << 4)
+
+// Translation along z.
+#define LIDARPOSE_HEALTH_AXIS_TZ (1 << 5)
+
+// The rotation standard deviation above which a rotation axis is weak
+// ([`HEALTH_WEAK_AXIS`]), degrees: a tenth of [`HEALTH_DISAGREEMENT_DEG`]. The cratered
+// lunar test descent gives 0.001–0.02° and the drone mock-up 0.004–0.06°
+// (models/MODEL_CARD.md, "Per-axis trust").
+#define LIDARPOSE_HEALTH_AXIS_SIGMA_DEG 0.1
+
+// The translation standard deviation above which a translation axis is weak, metres:
+// [`HEALTH_DISAGREEMENT_M`]. The lunar test descent gives 0.6–39 mm, the drone 0.1–3.5 mm.
+#define LIDARPOSE_HEALTH_AXIS_SIGMA_M 0.05
+
 // Rotation disagreement limit, degrees (about 5× the network's per-frame error).
 #define LIDARPOSE_HEALTH_DISAGREEMENT_DEG 1.0
 
@@ -335,6 +374,23 @@ typedef struct lidarpose_health {
   float refine_correction_deg;
   // Translation between the network's and the refined pose, metres (0 when not applied).
   float refine_correction_m;
+  // `HEALTH_AXIS_*` bits of the weak axes ([`HEALTH_WEAK_AXIS`]): information under
+  // [`HEALTH_AXIS_MIN_INFORMATION`], or `refine_axis_sigma` above [`HEALTH_AXIS_SIGMA_DEG`]
+  // or [`HEALTH_AXIS_SIGMA_M`]; 0 where the refinement did not judge the scan.
+  uint32_t refine_weak_axes;
+  // The motion the newer scan constrains least: the unit eigenvector of
+  // `refine_min_eigenvalue`, rotation about x, y, z (radians times the scan's mean range)
+  // then translation along x, y, z, in the output's frame (the input's sensor frame),
+  // largest component positive; zeros where the refinement did not judge the scan.
+  float refine_weak_direction[6];
+  // Per axis, in the order of `refine_weak_direction`, the information `1 / (H⁻¹)_ii` of
+  // the normalized Hessian: 0 for an axis the scan cannot see, about 1 at most.
+  float refine_axis_information[6];
+  // Per axis, the standard deviation the fit's residual gives it
+  // (`crate::refine::observability::axis_sigma`): radians for the rotations, metres for the
+  // translations; infinite for an axis of no information. What a host's filter takes as
+  // the measurement noise of each axis.
+  float refine_axis_sigma[6];
 } lidarpose_health;
 
 // One estimate. All frames as in `lidarpose-core`'s `pose` module.

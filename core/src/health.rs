@@ -11,6 +11,7 @@
 
 use crate::pose::RelativePose;
 use crate::projection::FrameReport;
+use crate::refine::observability::{axis_sigma, observability};
 use crate::refine::{Fallback, Refined};
 use crate::so3::angle_between_deg;
 use nalgebra::Rotation3;
@@ -65,6 +66,45 @@ pub const HEALTH_FRAME_EARLY: u32 = 1 << 11;
 /// supported by the scans: the prior was overruled (see the engine's refine stage). The
 /// final rotation is then usually [`HEALTH_PRIOR_DISAGREES`] too.
 pub const HEALTH_PRIOR_OVERRULED: u32 = 1 << 12;
+
+/// Some axis of the estimate is weakly constrained by the terrain: its information
+/// ([`Health::refine_axis_information`]) is under [`HEALTH_AXIS_MIN_INFORMATION`], or its
+/// standard deviation ([`Health::refine_axis_sigma`]) exceeds [`HEALTH_AXIS_SIGMA_DEG`] or
+/// [`HEALTH_AXIS_SIGMA_M`], and
+/// [`Health::refine_weak_axes`] says which (`HEALTH_AXIS_*` bits). The other axes may be used:
+/// a host gives the weak ones to its filter with their noise inflated, or leaves them out of
+/// the update (`crate::refine::observability`). Not in [`HEALTH_UNTRUSTED`]: the whole-estimate
+/// verdict on degenerate geometry stays [`HEALTH_DEGENERATE`].
+pub const HEALTH_WEAK_AXIS: u32 = 1 << 13;
+
+/// Bits of [`Health::refine_weak_axes`], one per axis of the estimate (its output frame):
+/// rotation about x.
+pub const HEALTH_AXIS_RX: u32 = 1 << 0;
+/// Rotation about y.
+pub const HEALTH_AXIS_RY: u32 = 1 << 1;
+/// Rotation about z.
+pub const HEALTH_AXIS_RZ: u32 = 1 << 2;
+/// Translation along x.
+pub const HEALTH_AXIS_TX: u32 = 1 << 3;
+/// Translation along y.
+pub const HEALTH_AXIS_TY: u32 = 1 << 4;
+/// Translation along z.
+pub const HEALTH_AXIS_TZ: u32 = 1 << 5;
+
+/// The information under which an axis is weak whatever the residual (which noise-free
+/// data make tiny): the whole-scan degeneracy limit,
+/// [`crate::refine::DEGENERACY_LIMIT`], applied per axis. The cratered lunar test descent's
+/// smallest is 1.4e-4 (the turn about the boresight), the drone mock-up's 8.4e-3.
+pub const HEALTH_AXIS_MIN_INFORMATION: f32 = crate::refine::DEGENERACY_LIMIT;
+
+/// The rotation standard deviation above which a rotation axis is weak
+/// ([`HEALTH_WEAK_AXIS`]), degrees: a tenth of [`HEALTH_DISAGREEMENT_DEG`]. The cratered
+/// lunar test descent gives 0.001–0.02° and the drone mock-up 0.004–0.06°
+/// (models/MODEL_CARD.md, "Per-axis trust").
+pub const HEALTH_AXIS_SIGMA_DEG: f32 = 0.1;
+/// The translation standard deviation above which a translation axis is weak, metres:
+/// [`HEALTH_DISAGREEMENT_M`]. The lunar test descent gives 0.6–39 mm, the drone 0.1–3.5 mm.
+pub const HEALTH_AXIS_SIGMA_M: f32 = 0.05;
 
 /// Rotation disagreement limit, degrees (about 5× the network's per-frame error).
 pub const HEALTH_DISAGREEMENT_DEG: f32 = 1.0;
@@ -141,6 +181,23 @@ pub struct Health {
     pub refine_correction_deg: f32,
     /// Translation between the network's and the refined pose, metres (0 when not applied).
     pub refine_correction_m: f32,
+    /// `HEALTH_AXIS_*` bits of the weak axes ([`HEALTH_WEAK_AXIS`]): information under
+    /// [`HEALTH_AXIS_MIN_INFORMATION`], or `refine_axis_sigma` above [`HEALTH_AXIS_SIGMA_DEG`]
+    /// or [`HEALTH_AXIS_SIGMA_M`]; 0 where the refinement did not judge the scan.
+    pub refine_weak_axes: u32,
+    /// The motion the newer scan constrains least: the unit eigenvector of
+    /// `refine_min_eigenvalue`, rotation about x, y, z (radians times the scan's mean range)
+    /// then translation along x, y, z, in the output's frame (the input's sensor frame),
+    /// largest component positive; zeros where the refinement did not judge the scan.
+    pub refine_weak_direction: [f32; 6],
+    /// Per axis, in the order of `refine_weak_direction`, the information `1 / (H⁻¹)_ii` of
+    /// the normalized Hessian: 0 for an axis the scan cannot see, about 1 at most.
+    pub refine_axis_information: [f32; 6],
+    /// Per axis, the standard deviation the fit's residual gives it
+    /// (`crate::refine::observability::axis_sigma`): radians for the rotations, metres for the
+    /// translations; infinite for an axis of no information. What a host's filter takes as
+    /// the measurement noise of each axis.
+    pub refine_axis_sigma: [f32; 6],
 }
 
 impl Health {
@@ -219,6 +276,43 @@ impl Health {
         self.refine_correction_m = (network.translation - r.relative.translation).norm();
         if disagrees(network, &r.relative) {
             self.flags |= HEALTH_NETWORK_DISAGREES;
+        }
+    }
+
+    /// The refinement's observability figures, in the output's frame (`to_output` rotates the
+    /// model frame into it; `None`: the same frame): the weak direction, the per-axis
+    /// information, the per-axis standard deviation and the weak axes (see
+    /// [`HEALTH_WEAK_AXIS`]). Flag:
+    /// [`HEALTH_WEAK_AXIS`]. Nothing where the refinement had no Hessian (no points).
+    pub fn record_observability(&mut self, r: &Refined, to_output: Option<&Rotation3<f32>>) {
+        if r.hessian.iter().all(|&v| v == 0.0) {
+            return;
+        }
+        let o = observability(&r.hessian, to_output);
+        self.refine_weak_direction = o.weak_direction;
+        self.refine_axis_information = o.information;
+        self.refine_axis_sigma = axis_sigma(
+            &o.information,
+            r.residual_m,
+            r.hessian_terms,
+            r.mean_range_m,
+        );
+        let limit_rad = HEALTH_AXIS_SIGMA_DEG.to_radians();
+        let weak = |i: usize, info: f32, sigma: f32| {
+            let limit = if i < 3 {
+                limit_rad
+            } else {
+                HEALTH_AXIS_SIGMA_M
+            };
+            // NaN (no terms) and infinite (no information) are weak too.
+            info.is_nan() || sigma.is_nan() || info < HEALTH_AXIS_MIN_INFORMATION || sigma > limit
+        };
+        self.refine_weak_axes = (0..6)
+            .zip(o.information.iter().zip(self.refine_axis_sigma.iter()))
+            .filter(|&(i, (&info, &sigma))| weak(i, info, sigma))
+            .fold(0, |bits, (i, _)| bits | 1 << i);
+        if self.refine_weak_axes != 0 {
+            self.flags |= HEALTH_WEAK_AXIS;
         }
     }
 

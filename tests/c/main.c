@@ -503,6 +503,19 @@ int main(int argc, char **argv) {
         /* The shipped default refines every pair of this cratered descent. */
         CHECK((k == 0) != ((est.health.flags & LIDARPOSE_HEALTH_REFINED) != 0), "frame %d: refined flag", k);
         CHECK(est.health.points_used > 0 && est.health.points_in == n, "frame %d: point counts", k);
+        if (k > 0) {
+            /* Per-axis trust: every axis of the cratered descent is pinned, and the weak
+             * direction is a unit 6-vector. */
+            double norm = 0.0;
+            for (int i = 0; i < 6; i++) {
+                norm += (double)est.health.refine_weak_direction[i] * est.health.refine_weak_direction[i];
+                CHECK(isfinite(est.health.refine_axis_sigma[i]) && est.health.refine_axis_sigma[i] > 0.0f,
+                      "frame %d: axis %d sigma %g", k, i, (double)est.health.refine_axis_sigma[i]);
+            }
+            CHECK(fabs(norm - 1.0) < 1e-4, "frame %d: weak direction norm %g", k, norm);
+            CHECK(est.health.refine_weak_axes == 0 && (est.health.flags & LIDARPOSE_HEALTH_WEAK_AXIS) == 0,
+                  "frame %d: weak axes 0x%x", k, (unsigned)est.health.refine_weak_axes);
+        }
     }
     CHECK(worst <= tolerance, "C and Rust poses differ by %g (tolerance %g)", worst, tolerance);
     printf("frames %d, worst |C - Rust| over position and quaternion: %.3g\n", frames, worst);

@@ -5,8 +5,9 @@
 //! valid point, a wrong rotation prior), each ending in its documented health state.
 
 use lidarpose_core::health::{
-    HEALTH_DEGENERATE, HEALTH_NETWORK_DISAGREES, HEALTH_PRIOR_DISAGREES, HEALTH_PRIOR_OVERRULED,
-    HEALTH_REFINED, HEALTH_RESET, HEALTH_UNTRUSTED,
+    HEALTH_AXIS_RZ, HEALTH_AXIS_TX, HEALTH_AXIS_TY, HEALTH_DEGENERATE, HEALTH_NETWORK_DISAGREES,
+    HEALTH_PRIOR_DISAGREES, HEALTH_PRIOR_OVERRULED, HEALTH_REFINED, HEALTH_RESET, HEALTH_UNTRUSTED,
+    HEALTH_WEAK_AXIS,
 };
 use lidarpose_core::profile::Sensor;
 use lidarpose_core::refine::RefineConfig;
@@ -119,6 +120,20 @@ fn a_cratered_descent_is_refined_never_degenerate_and_far_better_than_the_networ
             err_off += f64::from((b.relative.translation - gt.translation).norm());
             min_eig = min_eig.min(a.health.refine_min_eigenvalue);
             assert!(a.health.refine_inlier_fraction > 0.9);
+            // Every axis is pinned: no weak axis, finite standard deviations, and a unit
+            // weak direction.
+            assert!(!a.health.has(HEALTH_WEAK_AXIS), "{:?}", a.health);
+            assert_eq!(a.health.refine_weak_axes, 0);
+            assert!(a
+                .health
+                .refine_axis_sigma
+                .iter()
+                .all(|s| s.is_finite() && *s > 0.0));
+            let d = a.health.refine_weak_direction;
+            assert!(
+                (d.iter().map(|v| v * v).sum::<f32>() - 1.0).abs() < 1e-4,
+                "{d:?}"
+            );
         } else {
             assert!(a.health.has(HEALTH_RESET));
         }
@@ -150,6 +165,21 @@ fn a_flat_plane_is_degenerate_and_the_network_pose_stands() {
             assert!(a.health.has(HEALTH_DEGENERATE), "{:?}", a.health);
             assert!(!a.health.has(HEALTH_REFINED));
             assert_eq!(a.health.refine_status, 5);
+            // The plane is normal to the boresight (the optical frame's z): the two in-plane
+            // translations and the turn about the boresight are the weak axes, and the weak
+            // direction lies among them; the tilts and the range stay pinned.
+            assert!(a.health.has(HEALTH_WEAK_AXIS));
+            assert_eq!(
+                a.health.refine_weak_axes,
+                HEALTH_AXIS_RZ | HEALTH_AXIS_TX | HEALTH_AXIS_TY,
+                "{:?}",
+                a.health.refine_axis_sigma
+            );
+            let d = a.health.refine_weak_direction;
+            assert!(
+                d[0].abs() < 1e-3 && d[1].abs() < 1e-3 && d[5].abs() < 1e-3,
+                "{d:?}"
+            );
             assert!(!a.health.trusted());
             assert_eq!(a.relative, b.relative);
         }
@@ -177,6 +207,14 @@ fn a_pure_yaw_spin_over_a_smooth_mockup_is_degenerate() {
             );
             assert!(a.health.has(HEALTH_DEGENERATE), "{:?}", a.health);
             assert!(!a.health.trusted());
+            // The smooth ground hides the turn and the horizontal slides: the weak direction
+            // is one of them, and its largest component's axis is flagged weak.
+            let d = a.health.refine_weak_direction;
+            let axis = (0..6)
+                .max_by(|&i, &j| d[i].abs().total_cmp(&d[j].abs()))
+                .unwrap_or(0);
+            assert!(a.health.has(HEALTH_WEAK_AXIS), "{:?}", a.health);
+            assert_ne!(a.health.refine_weak_axes & (1 << axis), 0, "{:?}", a.health);
         }
     }
 }
@@ -381,6 +419,74 @@ fn a_wrong_rotation_prior_does_not_win() {
                 "{off}°: the prior is flagged on every frame"
             );
             assert!(e.iter().all(|x| x.2 & HEALTH_UNTRUSTED != 0));
+        }
+    }
+}
+
+/// The per-axis figures over the first test descent of each scenario (the model card's
+/// "Per-axis trust" table, printed with `--nocapture`): on the cratered lunar descent no axis
+/// is weak, the least constrained motion is the turn about the boresight, and its standard
+/// deviation is the size of the shipped system's yaw error; on the drone mock-up no axis is
+/// weak either (the figures do not see its sampling bias; see the model card).
+#[test]
+fn per_axis_trust_over_the_first_test_descents() {
+    for (scenario, model) in [
+        (Scenario::LunarDescent, "flight.onnx"),
+        (Scenario::DroneMockup, "flight_drone.onnx"),
+    ] {
+        let (mut on, _) = engines(scenario, model);
+        let d = split_descents(scenario, Split::Test)[0].descent().unwrap();
+        let mut sigmas: Vec<[f32; 6]> = Vec::new();
+        let (mut weak, mut yaw_weakest, mut yaw_err) = (0, 0, 0.0f64);
+        let mut prev: Option<Isometry3<f64>> = None;
+        for f in d.iter() {
+            let a = on.step(&f.xyz(), f.t_ns).unwrap();
+            if let Some(p) = prev {
+                let h = a.health;
+                sigmas.push(h.refine_axis_sigma);
+                weak += usize::from(h.has(HEALTH_WEAK_AXIS));
+                let w = h.refine_weak_direction;
+                yaw_weakest += usize::from((0..6).all(|i| w[2].abs() >= w[i].abs()));
+                let gt = RelativePose::between(&p, &f.w_t_l);
+                let e = gt.rotation.inverse() * a.relative.rotation;
+                yaw_err += f64::from(e.scaled_axis().z.abs());
+            }
+            prev = Some(f.w_t_l);
+        }
+        let n = sigmas.len();
+        let quantile = |axis: usize, q: f64| {
+            let mut v: Vec<f32> = sigmas.iter().map(|s| s[axis]).collect();
+            v.sort_by(f32::total_cmp);
+            v[((n - 1) as f64 * q).round() as usize]
+        };
+        let show = |q: f64| {
+            let r: Vec<String> = (0..3)
+                .map(|i| format!("{:.4}", quantile(i, q).to_degrees()))
+                .collect();
+            let t: Vec<String> = (3..6)
+                .map(|i| format!("{:.2}", quantile(i, q) * 1e3))
+                .collect();
+            format!(
+                "rx/ry/rz {} deg, tx/ty/tz {} mm",
+                r.join(" / "),
+                t.join(" / ")
+            )
+        };
+        let yaw_mae_deg = (yaw_err / n as f64).to_degrees();
+        println!(
+            "{scenario:?}: {n} estimates, {weak} with a weak axis, turn about the sensor's z \
+             weakest on {yaw_weakest}; sigma median {}; largest {}; yaw error (sensor z) {yaw_mae_deg:.4} deg",
+            show(0.5),
+            show(1.0)
+        );
+        assert_eq!(weak, 0, "{scenario:?}");
+        if scenario == Scenario::LunarDescent {
+            assert!(yaw_weakest * 10 > n * 9, "{yaw_weakest} of {n}");
+            let yaw_sigma_deg = f64::from(quantile(2, 0.5).to_degrees());
+            assert!(
+                yaw_sigma_deg > yaw_mae_deg / 3.0 && yaw_sigma_deg < 3.0 * yaw_mae_deg,
+                "yaw sigma {yaw_sigma_deg} against error {yaw_mae_deg}"
+            );
         }
     }
 }

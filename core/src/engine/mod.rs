@@ -376,6 +376,7 @@ impl Engine {
         health.record_rotation_block(raw_pose.orthonormality_residual());
         if let Some(r) = &refined {
             health.record_refinement(&network, r);
+            health.record_observability(r, e.map(|e| e.inverse()).as_ref());
         }
         let relative = stages::to_sensor_frame(stages::chosen(network, refined.as_ref()), e);
         health.record_prior(prior, &relative.rotation, prior_overruled);

@@ -221,18 +221,18 @@ pub fn self_hessian(sensor: &SensorGrid, source: &Planes<'_>, stride: usize) -> 
     out
 }
 
-/// The smallest eigenvalue of the normalized Hessian: the rotation block scaled by the mean
-/// range (so rotation and translation are both in metres), all divided by `Σ w`. For unit
-/// normals the translation block's trace is 1, so the value lies in [0, 1]: near 0 the
-/// registration cannot see some motion (a flat plane: the two in-plane translations and the
-/// rotation about its normal).
-pub fn smallest_normalized_eigenvalue(n: &NormalEquations) -> f64 {
+/// The normalized Hessian: the rotation block scaled by the mean range (so rotation and
+/// translation are both in metres), all divided by `Σ w`. For unit normals the translation
+/// block's trace is 1, so its eigenvalues lie in [0, 1]: near 0 the registration cannot see
+/// some motion (a flat plane: the two in-plane translations and the rotation about its
+/// normal). `None` without a match or a positive mean range.
+pub fn normalized_hessian(n: &NormalEquations) -> Option<Matrix6<f64>> {
     if n.matched == 0 || n.weight <= 0.0 {
-        return 0.0;
+        return None;
     }
     let mean_range = n.range_sum / f64::from(n.matched);
     if mean_range.is_nan() || mean_range <= 0.0 {
-        return 0.0;
+        return None;
     }
     let s = Vector6::new(
         1.0 / mean_range,
@@ -242,7 +242,14 @@ pub fn smallest_normalized_eigenvalue(n: &NormalEquations) -> f64 {
         1.0,
         1.0,
     );
-    let scaled = Matrix6::from_diagonal(&s) * n.h * Matrix6::from_diagonal(&s) / n.weight;
+    Some(Matrix6::from_diagonal(&s) * n.h * Matrix6::from_diagonal(&s) / n.weight)
+}
+
+/// The smallest eigenvalue of the [`normalized_hessian`] (0 without one).
+pub fn smallest_normalized_eigenvalue(n: &NormalEquations) -> f64 {
+    let Some(scaled) = normalized_hessian(n) else {
+        return 0.0;
+    };
     let eig = nalgebra::SymmetricEigen::new(scaled);
     eig.eigenvalues
         .iter()
