@@ -248,7 +248,14 @@ fn engine_config(cfg: &Config) -> Result<EngineConfig, InitError> {
             let refine = u8::try_from(it)
                 .ok()
                 .zip(u16::try_from(st).ok())
-                .map(|(i, s)| RefineConfig::projective(ec.refine.sensor, i, s))
+                .map(|(i, s)| RefineConfig {
+                    // The profile's other settings (its deskew) stay.
+                    mode: crate::refine::Refinement::Projective {
+                        iterations: i,
+                        stride: s,
+                    },
+                    ..ec.refine
+                })
                 .filter(|r| r.validate().is_ok());
             ec.refine = refine.ok_or_else(|| {
                 bad(std::format!(

@@ -236,10 +236,28 @@ impl Sensor {
         }
     }
 
-    /// The shipped refinement on the profile's grid ([`Sensor::refine_iterations_stride`]).
+    /// Whether the refinement deskews the sweeps ([`crate::refine::deskew`], with the
+    /// network's pose of the pair as the velocity). No profile does, chosen on validation
+    /// data (issue #19): on the drone's validation split deskew took the CNN-LSTM +
+    /// refinement from 12.07 % to 10.43 % mean T_error, but on a 40-descent selection campaign
+    /// on terrains no other figure uses (`lidarpose-verify campaign --scenario drone-mockup
+    /// --runs 40 --seed 500 [--refine-deskew false]`) from 10.24 % to 10.94 % (median 9.97 to
+    /// 10.04): a tie over the 58 descents, so the cheaper setting stays. At the drone's slow,
+    /// smooth motion consecutive sweeps are smeared alike, and the network's velocity is
+    /// noisy; with the previous final estimate as the velocity instead, the validation
+    /// mean was 26.3 %. The flash has a global shutter.
+    pub const fn deskew(self) -> bool {
+        false
+    }
+
+    /// The shipped refinement on the profile's grid ([`Sensor::refine_iterations_stride`],
+    /// [`Sensor::deskew`]).
     pub fn refine(self) -> RefineConfig {
         let (iterations, stride) = self.refine_iterations_stride();
-        RefineConfig::projective(self.grid(), iterations, stride)
+        RefineConfig {
+            deskew: self.deskew(),
+            ..RefineConfig::projective(self.grid(), iterations, stride)
+        }
     }
 
     /// The engine's configuration: projection, frame period and refinement as shipped.

@@ -149,3 +149,20 @@ proptest! {
         prop_assert_eq!(grid.cell([x, y, z]), want);
     }
 }
+
+/// Deskew is for rolling sweeps: on a flash LiDAR's grid (a global shutter) it is refused.
+#[test]
+fn deskew_on_a_pinhole_grid_is_an_invalid_config() {
+    use lidarpose_core::profile::Sensor;
+    use lidarpose_core::refine::RefineConfig;
+    let flash = RefineConfig {
+        deskew: true,
+        ..Sensor::FlashLunar.refine()
+    };
+    assert_eq!(flash.validate(), Err(lidarpose_core::Error::InvalidConfig));
+    let vlp16 = RefineConfig {
+        deskew: true,
+        ..Sensor::Vlp16Drone.refine()
+    };
+    assert_eq!(vlp16.validate(), Ok(()));
+}

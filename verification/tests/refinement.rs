@@ -61,22 +61,7 @@ fn flash_scan(w_t_s: &Isometry3<f64>, h: &dyn Fn(f64, f64) -> f64) -> Vec<[f32; 
 /// A VLP-16 scan (16 rings, 0.2° columns) from `w_t_s` of the surface `h`, returns within
 /// 10 m (the drone's window).
 fn vlp16_scan(w_t_s: &Isometry3<f64>, h: &dyn Fn(f64, f64) -> f64) -> Vec<[f32; 3]> {
-    let lidar = Vlp16::default();
-    let mut out = Vec::new();
-    for ring in 0..lidar.elevations_deg.len() {
-        for col in 0..lidar.columns() {
-            let ds = Vector3::from(lidar.direction(ring, col));
-            let dw = w_t_s.rotation * ds;
-            if dw.z >= -1e-3 {
-                continue;
-            }
-            if let Some(t) = hit(w_t_s.translation.vector, dw, h).filter(|t| *t < 10.0) {
-                let p = ds * t;
-                out.push([p.x as f32, p.y as f32, p.z as f32]);
-            }
-        }
-    }
-    out
+    rolling_vlp16_scan(w_t_s, &Isometry3::identity(), h)
 }
 
 /// Nadir-looking flash pose at (x, y, z): optical z down, x = −y_W, y = −x_W (the default
@@ -489,4 +474,98 @@ fn per_axis_trust_over_the_first_test_descents() {
             );
         }
     }
+}
+
+/// A VLP-16 sweep fired from a moving sensor: column c from `start * motion^s`,
+/// `s = c / columns` (the simulator's rolling model), each point in the sensor frame of its
+/// own firing instant; returns within 10 m, as [`vlp16_scan`].
+fn rolling_vlp16_scan(
+    start: &Isometry3<f64>,
+    motion: &Isometry3<f64>,
+    h: &dyn Fn(f64, f64) -> f64,
+) -> Vec<[f32; 3]> {
+    let lidar = Vlp16::default();
+    let mut out = Vec::new();
+    for col in 0..lidar.columns() {
+        let s = col as f64 / lidar.columns() as f64;
+        let at = start
+            * Isometry3::from_parts(
+                Translation3::from(motion.translation.vector * s),
+                UnitQuaternion::from_scaled_axis(motion.rotation.scaled_axis() * s),
+            );
+        for ring in 0..lidar.elevations_deg.len() {
+            let ds = Vector3::from(lidar.direction(ring, col));
+            let dw = at.rotation * ds;
+            if dw.z >= -1e-3 {
+                continue;
+            }
+            if let Some(t) = hit(at.translation.vector, dw, h).filter(|t| *t < 10.0) {
+                let p = ds * t;
+                out.push([p.x as f32, p.y as f32, p.z as f32]);
+            }
+        }
+    }
+    out
+}
+
+/// Deskew (issue #19): the older sweep is fired while hovering, the newer while moving
+/// 20 cm and turning 2° per frame, so only the newer is smeared. Seeded with the true pose,
+/// the refinement of the raw sweeps is pulled off by the smear (139 mm); with each sweep
+/// deskewed by its own motion it lands within the error of an unsmeared pair (5.3 mm
+/// against 2.2 mm).
+#[test]
+fn a_smeared_sweep_is_deskewed_before_the_refinement() {
+    use lidarpose_core::refine::deskew::SweepMotion;
+    use lidarpose_core::refine::Refiner;
+    let ground = |x: f64, y: f64| 0.25 * (x / 1.3).sin() * (y / 0.9).cos() + 0.15 * (x / 0.6).cos();
+    let mount = Vlp16::default().mount();
+    let hover = Isometry3::identity();
+    let moving = Isometry3::from_parts(
+        Translation3::new(0.2, 0.05, 0.0),
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 2f64.to_radians()),
+    );
+    // The sensor's motion over a frame, in its own frame: the body's, seen through the mount.
+    let sensor_motion = |body: &Isometry3<f64>| mount.inverse() * body * mount;
+    let body0 = Isometry3::from_parts(Translation3::new(0.0, 0.0, 1.5), UnitQuaternion::identity());
+    let body1 = body0 * moving;
+    let older = rolling_vlp16_scan(&(body0 * mount), &sensor_motion(&hover), &ground);
+    let newer = rolling_vlp16_scan(&(body1 * mount), &sensor_motion(&moving), &ground);
+    let truth = RelativePose::between(&(body0 * mount), &(body1 * mount));
+    // eq. 1's pose of a frame with the given sensor motion (the inverse of that motion).
+    let frame = |m: &Isometry3<f64>| {
+        let inv = m.inverse();
+        RelativePose {
+            rotation: inv.rotation.to_rotation_matrix().cast(),
+            translation: inv.translation.vector.cast(),
+        }
+    };
+    let error = |older: &[[f32; 3]], newer: &[[f32; 3]], deskew: bool| {
+        let cfg = Sensor::Vlp16Drone.refine();
+        let mut r = Refiner::with_owned_storage(cfg).unwrap();
+        let sweep =
+            |m: &Isometry3<f64>| deskew.then(|| SweepMotion::from_frame(&frame(m)).unwrap());
+        r.prepare_deskewed(older, sweep(&sensor_motion(&hover)).as_ref());
+        r.commit();
+        r.prepare_deskewed(newer, sweep(&sensor_motion(&moving)).as_ref());
+        let out = r.refine(&truth);
+        assert!(out.applied(), "deskew {deskew}: {:?}", out.fallback);
+        (out.relative.translation - truth.translation).norm()
+    };
+    let (raw, deskewed) = (error(&older, &newer, false), error(&older, &newer, true));
+    // The same two stamps without any smear: what the refinement reaches on this scene.
+    let frozen = |body: &Isometry3<f64>| rolling_vlp16_scan(&(body * mount), &hover, &ground);
+    let unsmeared = error(&frozen(&body0), &frozen(&body1), false);
+    println!(
+        "smeared sweep: translation error raw {:.2} mm, deskewed {:.2} mm, unsmeared {:.2} mm",
+        raw * 1e3,
+        deskewed * 1e3,
+        unsmeared * 1e3
+    );
+    assert!(deskewed < 0.1 * raw, "raw {raw} m, deskewed {deskewed} m");
+    // The deskewed sweep samples the ground at other places than the frozen one: the same
+    // order of error, not the same error.
+    assert!(
+        deskewed < 3.0 * unsmeared,
+        "deskewed {deskewed} m, unsmeared {unsmeared} m"
+    );
 }

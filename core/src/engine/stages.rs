@@ -133,7 +133,13 @@ pub(super) fn refine(
     network: &RelativePose,
     prior: Option<&Rotation3<f32>>,
 ) -> Option<(Refined, bool)> {
-    refiner.prepare(points);
+    // Constant velocity over the sweep: the network's pose of this pair (issue #19).
+    let sweep = refiner
+        .config()
+        .deskew
+        .then(|| crate::refine::deskew::SweepMotion::from_frame(network))
+        .flatten();
+    refiner.prepare_deskewed(points, sweep.as_ref());
     if !refiner.enabled() {
         return None;
     }

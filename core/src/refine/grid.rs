@@ -256,9 +256,14 @@ fn normal(
 /// floats, laid out as [`Planes`]): each cell keeps its nearest return, then each filled cell
 /// gets the unit normal of the surface through its grid neighbours (central differences,
 /// one-sided at an edge or a hole; none where two independent directions are missing).
-/// Returns the filled cells. Cost: one pass over the points and two over the cells, whatever
-/// the data.
-pub fn build(sensor: &SensorGrid, points: &[[f32; 3]], grid: &mut [f32]) -> usize {
+/// With `sweep`, each point is first deskewed ([`super::deskew`]). Returns the filled cells.
+/// Cost: one pass over the points and two over the cells, whatever the data.
+pub fn build(
+    sensor: &SensorGrid,
+    points: &[[f32; 3]],
+    grid: &mut [f32],
+    sweep: Option<&super::deskew::SweepMotion>,
+) -> usize {
     grid.fill(f32::NAN);
     let (rows, cols) = sensor.dims();
     let cells = rows * cols;
@@ -270,6 +275,7 @@ pub fn build(sensor: &SensorGrid, points: &[[f32; 3]], grid: &mut [f32]) -> usiz
         if !p.iter().all(|v| v.is_finite()) {
             continue;
         }
+        let p = sweep.map_or(p, |m| m.apply(p));
         let Some((r, c)) = sensor.cell(p) else {
             continue;
         };

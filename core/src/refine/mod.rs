@@ -20,6 +20,7 @@
 //! A refinement that cannot be trusted is not applied: the result says why and the network's
 //! pose stands ([`Refined::applied`]).
 
+pub mod deskew;
 pub mod gauss_newton;
 pub mod grid;
 pub mod observability;
@@ -79,6 +80,9 @@ pub struct RefineConfig {
     /// Below this smallest normalized Hessian eigenvalue the geometry is degenerate (flat or
     /// self-similar terrain) and the refinement is not applied.
     pub min_eigenvalue: f32,
+    /// Deskew each newer scan before its grid is built ([`deskew`]), with the network's pose
+    /// of the pair as the constant velocity over the sweep. Spinning grids only.
+    pub deskew: bool,
 }
 
 impl RefineConfig {
@@ -91,6 +95,7 @@ impl RefineConfig {
             huber: 0.1,
             min_inlier_fraction: MIN_INLIER_FRACTION,
             min_eigenvalue: DEGENERACY_LIMIT,
+            deskew: false,
         }
     }
 
@@ -123,7 +128,8 @@ impl RefineConfig {
                     && self.huber.is_finite()
                     && self.huber > 0.0
                     && (0.0..=1.0).contains(&self.min_inlier_fraction)
-                    && (0.0..=1.0).contains(&self.min_eigenvalue);
+                    && (0.0..=1.0).contains(&self.min_eigenvalue)
+                    && (!self.deskew || self.sensor.wraps());
                 if ok {
                     Ok(())
                 } else {
@@ -235,6 +241,16 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Refiner<B> {
     /// Builds the newer scan's grid from `points` (sensor frame) into the spare half; the
     /// target is untouched until [`Refiner::commit`]. Returns the cells filled.
     pub fn prepare(&mut self, points: &[[f32; 3]]) -> usize {
+        self.prepare_deskewed(points, None)
+    }
+
+    /// [`Refiner::prepare`], each point first brought from its firing instant to the stamp
+    /// by `sweep` ([`deskew`]; `None`: as given).
+    pub fn prepare_deskewed(
+        &mut self,
+        points: &[[f32; 3]],
+        sweep: Option<&deskew::SweepMotion>,
+    ) -> usize {
         if !self.enabled() {
             return 0;
         }
@@ -242,7 +258,7 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Refiner<B> {
         let spare = 1 - self.target_half;
         let sensor = self.cfg.sensor;
         match self.storage.as_mut().get_mut(spare * n..(spare + 1) * n) {
-            Some(grid) => build(&sensor, points, grid),
+            Some(grid) => build(&sensor, points, grid, sweep),
             None => 0,
         }
     }

@@ -41,6 +41,10 @@ pub struct RefineArgs {
     /// Match gate, cell footprints.
     #[arg(long)]
     refine_max_distance: Option<f32>,
+    /// Deskew the spinning sweeps before the refinement (`true`/`false`; rows seeded by a
+    /// network only).
+    #[arg(long)]
+    refine_deskew: Option<bool>,
 }
 
 impl RefineArgs {
@@ -61,7 +65,11 @@ impl RefineArgs {
             .into_iter()
             .map(|mut row| {
                 row.kind = match row.kind {
-                    RowKind::Network(r) => RowKind::Network(r.map(|r| self.patch(r))),
+                    RowKind::Network(r) => RowKind::Network(r.map(|r| {
+                        let mut r = self.patch(r);
+                        r.deskew = self.refine_deskew.unwrap_or(r.deskew);
+                        r
+                    })),
                     RowKind::Geometric(r) => RowKind::Geometric(self.patch(r)),
                 };
                 row
