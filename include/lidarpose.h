@@ -158,6 +158,12 @@
 // Translation along z.
 #define LIDARPOSE_HEALTH_AXIS_TZ (1 << 5)
 
+// The information under which an axis is weak whatever the residual (which noise-free
+// data make tiny): the whole-scan degeneracy limit,
+// [`crate::refine::DEGENERACY_LIMIT`], applied per axis. The cratered lunar test descent's
+// smallest is 1.4e-4 (the turn about the boresight), the drone mock-up's 8.4e-3.
+#define LIDARPOSE_HEALTH_AXIS_MIN_INFORMATION 5e-6
+
 // The rotation standard deviation above which a rotation axis is weak
 // ([`HEALTH_WEAK_AXIS`]), degrees: a tenth of [`HEALTH_DISAGREEMENT_DEG`]. The cratered
 // lunar test descent gives 0.001–0.02° and the drone mock-up 0.004–0.06°

@@ -95,7 +95,9 @@ pub const HEALTH_AXIS_TZ: u32 = 1 << 5;
 /// data make tiny): the whole-scan degeneracy limit,
 /// [`crate::refine::DEGENERACY_LIMIT`], applied per axis. The cratered lunar test descent's
 /// smallest is 1.4e-4 (the turn about the boresight), the drone mock-up's 8.4e-3.
-pub const HEALTH_AXIS_MIN_INFORMATION: f32 = crate::refine::DEGENERACY_LIMIT;
+pub const HEALTH_AXIS_MIN_INFORMATION: f32 = 5e-6;
+// A literal for cbindgen (which leaves out a constant defined by a path); held to the limit.
+const _: () = assert!(HEALTH_AXIS_MIN_INFORMATION == crate::refine::DEGENERACY_LIMIT);
 
 /// The rotation standard deviation above which a rotation axis is weak
 /// ([`HEALTH_WEAK_AXIS`]), degrees: a tenth of [`HEALTH_DISAGREEMENT_DEG`]. The cratered
