@@ -287,18 +287,13 @@ impl Health {
     /// [`HEALTH_WEAK_AXIS`]). Flag:
     /// [`HEALTH_WEAK_AXIS`]. Nothing where the refinement had no Hessian (no points).
     pub fn record_observability(&mut self, r: &Refined, to_output: Option<&Rotation3<f32>>) {
-        if r.hessian.iter().all(|&v| v == 0.0) {
+        let Some(h) = &r.self_hessian else {
             return;
-        }
-        let o = observability(&r.hessian, to_output);
+        };
+        let o = observability(h, to_output);
         self.refine_weak_direction = o.weak_direction;
         self.refine_axis_information = o.information;
-        self.refine_axis_sigma = axis_sigma(
-            &o.information,
-            r.residual_m,
-            r.hessian_terms,
-            r.mean_range_m,
-        );
+        self.refine_axis_sigma = axis_sigma(&o.information, r.residual_m, h.terms, h.mean_range_m);
         let limit_rad = HEALTH_AXIS_SIGMA_DEG.to_radians();
         let weak = |i: usize, info: f32, sigma: f32| {
             let limit = if i < 3 {

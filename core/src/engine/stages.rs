@@ -219,9 +219,7 @@ mod tests {
             residual_m,
             inlier_fraction,
             min_eigenvalue: 1.0,
-            hessian: nalgebra::Matrix6::identity(),
-            hessian_terms: 100,
-            mean_range_m: 10.0,
+            self_hessian: None,
         }
     }
 

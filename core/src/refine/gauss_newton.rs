@@ -245,18 +245,6 @@ pub fn normalized_hessian(n: &NormalEquations) -> Option<Matrix6<f64>> {
     Some(Matrix6::from_diagonal(&s) * n.h * Matrix6::from_diagonal(&s) / n.weight)
 }
 
-/// The smallest eigenvalue of the [`normalized_hessian`] (0 without one).
-pub fn smallest_normalized_eigenvalue(n: &NormalEquations) -> f64 {
-    let Some(scaled) = normalized_hessian(n) else {
-        return 0.0;
-    };
-    let eig = nalgebra::SymmetricEigen::new(scaled);
-    eig.eigenvalues
-        .iter()
-        .copied()
-        .fold(f64::INFINITY, f64::min)
-}
-
 /// The Gauss–Newton step `δ = −H⁻¹ g` (Cholesky), `None` when H is not positive definite.
 pub fn solve(n: &NormalEquations) -> Option<Vector6<f64>> {
     let chol = nalgebra::Cholesky::new(n.h)?;

@@ -29,7 +29,7 @@ use crate::error::Error;
 use crate::pose::RelativePose;
 use gauss_newton::{accumulate, apply, normalized_hessian, self_hessian, solve, Gates, Transform};
 use grid::{build, Planes, SensorGrid, CELL_FLOATS};
-use nalgebra::Matrix6;
+use observability::SelfHessian;
 
 /// Whether and how to refine.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
@@ -172,15 +172,11 @@ pub struct Refined {
     pub inlier_fraction: f32,
     /// The smallest eigenvalue of the normalized 6 × 6 Gauss–Newton Hessian at alignment,
     /// from the newer scan's own points and normals ([`gauss_newton::self_hessian`], then
-    /// [`gauss_newton::smallest_normalized_eigenvalue`]).
+    /// [`gauss_newton::normalized_hessian`], [`SelfHessian::min_eigenvalue`]).
     pub min_eigenvalue: f32,
-    /// That normalized Hessian itself (model frame; zeros where there was none), for the
-    /// per-axis figures of [`observability::observability`].
-    pub hessian: Matrix6<f64>,
-    /// The terms of that Hessian (sampled points with a normal; 0 where there was none).
-    pub hessian_terms: u32,
-    /// Their mean range, metres (the normalization of the rotation block).
-    pub mean_range_m: f32,
+    /// That normalized Hessian, decomposed (model frame; `None` where there was none), for
+    /// the per-axis figures of [`observability::observability`].
+    pub self_hessian: Option<SelfHessian>,
 }
 
 impl Refined {
@@ -274,23 +270,20 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Refiner<B> {
     /// Registers the prepared (newer, k) grid against the target (older, k−1), started from
     /// `seed` (eq. 1: k−1 → k). Not applied (the seed returned) when a [`Fallback`] applies.
     pub fn refine(&self, seed: &RelativePose) -> Refined {
-        let mut hessian = (Matrix6::zeros(), 0, 0.0);
         let not_applied =
-            |fallback, inlier_fraction, min_eigenvalue, residual_m, hessian: (_, _, _)| Refined {
+            |fallback, inlier_fraction, min_eigenvalue, residual_m, self_hessian| Refined {
                 relative: *seed,
                 fallback: Some(fallback),
                 residual_m,
                 inlier_fraction,
                 min_eigenvalue,
-                hessian: hessian.0,
-                hessian_terms: hessian.1,
-                mean_range_m: hessian.2,
+                self_hessian,
             };
         let Refinement::Projective { iterations, stride } = self.cfg.mode else {
-            return not_applied(Fallback::NoTarget, 0.0, 0.0, 0.0, hessian);
+            return not_applied(Fallback::NoTarget, 0.0, 0.0, 0.0, None);
         };
         if !self.has_target {
-            return not_applied(Fallback::NoTarget, 0.0, 0.0, 0.0, hessian);
+            return not_applied(Fallback::NoTarget, 0.0, 0.0, 0.0, None);
         }
         let (target, source) = (self.half(self.target_half), self.half(1 - self.target_half));
         let gates = Gates {
@@ -324,7 +317,7 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Refiner<B> {
             }
         }
         let Some(n) = last else {
-            return not_applied(Fallback::NoTarget, 0.0, 0.0, 0.0, hessian);
+            return not_applied(Fallback::NoTarget, 0.0, 0.0, 0.0, None);
         };
         let inliers = if n.sources > 0 {
             n.matched as f32 / n.sources as f32
@@ -339,40 +332,30 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Refiner<B> {
         // Degeneracy is a property of the terrain, not of the seed: judged on the newer
         // scan's own Hessian (what the registration has once aligned).
         let own = self_hessian(&self.cfg.sensor, &source, usize::from(stride));
-        let eig = match normalized_hessian(&own) {
-            Some(h) => {
-                hessian = (
-                    h,
-                    own.matched,
-                    (own.range_sum / f64::from(own.matched)) as f32,
-                );
-                nalgebra::SymmetricEigen::new(h)
-                    .eigenvalues
-                    .iter()
-                    .copied()
-                    .fold(f64::INFINITY, f64::min) as f32
-            }
-            None => 0.0,
-        };
+        let self_hessian = normalized_hessian(&own).map(|h| {
+            let mean_range_m = (own.range_sum / f64::from(own.matched)) as f32;
+            SelfHessian::new(h, own.matched, mean_range_m)
+        });
+        let eig = self_hessian.map_or(0.0, |h| h.min_eigenvalue() as f32);
         if n.sources == 0 {
-            return not_applied(Fallback::NoPoints, inliers, eig, residual, hessian);
+            return not_applied(Fallback::NoPoints, inliers, eig, residual, self_hessian);
         }
         if eig.is_nan() || eig < self.cfg.min_eigenvalue {
-            return not_applied(Fallback::Degenerate, inliers, eig, residual, hessian);
+            return not_applied(Fallback::Degenerate, inliers, eig, residual, self_hessian);
         }
         if inliers < self.cfg.min_inlier_fraction {
-            return not_applied(Fallback::FewInliers, inliers, eig, residual, hessian);
+            return not_applied(Fallback::FewInliers, inliers, eig, residual, self_hessian);
         }
         if !solved {
-            return not_applied(Fallback::Singular, inliers, eig, residual, hessian);
+            return not_applied(Fallback::Singular, inliers, eig, residual, self_hessian);
         }
         // Back to eq. 1 (k−1 → k), the rotation re-orthonormalized after the f32 updates.
         let Ok(r) = crate::so3::nearest_rotation(&a.0.transpose()) else {
-            return not_applied(Fallback::Singular, inliers, eig, residual, hessian);
+            return not_applied(Fallback::Singular, inliers, eig, residual, self_hessian);
         };
         let t = -(r * a.1);
         if !(t.iter().all(|v| v.is_finite()) && residual.is_finite()) {
-            return not_applied(Fallback::Singular, inliers, eig, residual, hessian);
+            return not_applied(Fallback::Singular, inliers, eig, residual, self_hessian);
         }
         Refined {
             relative: RelativePose {
@@ -383,9 +366,7 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Refiner<B> {
             residual_m: residual,
             inlier_fraction: inliers,
             min_eigenvalue: eig,
-            hessian: hessian.0,
-            hessian_terms: hessian.1,
-            mean_range_m: hessian.2,
+            self_hessian,
         }
     }
 }

@@ -20,7 +20,7 @@
 //! axis's measurement noise inflated (or the axis dropped from the update), and keeps the
 //! other axes of the estimate: the health word's `refine_weak_axes` says which.
 
-use nalgebra::{Matrix3, Matrix6, Rotation3, SymmetricEigen};
+use nalgebra::{Matrix3, Matrix6, Rotation3, SymmetricEigen, U6};
 
 /// The axes: rotation x, y, z, then translation x, y, z.
 pub const AXES: usize = 6;
@@ -39,21 +39,64 @@ pub struct Observability {
     pub information: [f32; AXES],
 }
 
-/// The figures of the normalized Hessian `h` (model frame), reported in the frame that
+/// The newer scan's normalized self-Hessian, decomposed once (model frame): the refiner's
+/// degeneracy test reads its smallest eigenvalue, the health word its per-axis figures
+/// ([`observability`]), with the terms and mean range that [`axis_sigma`] needs.
+#[derive(Copy, Clone, Debug)]
+pub struct SelfHessian {
+    /// `H = V Λ Vᵀ`.
+    pub eigen: SymmetricEigen<f64, U6>,
+    /// Its terms (sampled points with a normal).
+    pub terms: u32,
+    /// Their mean range, metres (the normalization of the rotation block).
+    pub mean_range_m: f32,
+}
+
+impl SelfHessian {
+    /// Decomposes the normalized Hessian `h` of `terms` points at `mean_range_m`.
+    pub fn new(h: Matrix6<f64>, terms: u32, mean_range_m: f32) -> SelfHessian {
+        SelfHessian {
+            eigen: SymmetricEigen::new(h),
+            terms,
+            mean_range_m,
+        }
+    }
+
+    /// The smallest eigenvalue.
+    pub fn min_eigenvalue(&self) -> f64 {
+        self.eigen
+            .eigenvalues
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min)
+    }
+}
+
+impl PartialEq for SelfHessian {
+    fn eq(&self, other: &Self) -> bool {
+        self.eigen.eigenvalues == other.eigen.eigenvalues
+            && self.eigen.eigenvectors == other.eigen.eigenvectors
+            && self.terms == other.terms
+            && self.mean_range_m == other.mean_range_m
+    }
+}
+
+/// The figures of the self-Hessian `h` (model frame), reported in the frame that
 /// `to_report` rotates model-frame vectors into (`None`: the model frame itself).
-pub fn observability(h: &Matrix6<f64>, to_report: Option<&Rotation3<f32>>) -> Observability {
-    // δ_model = Rᵀ δ_report for each 3-block, so H_report = B H Bᵀ with B = diag(R, R).
-    let h = match to_report {
+pub fn observability(h: &SelfHessian, to_report: Option<&Rotation3<f32>>) -> Observability {
+    // δ_report = B δ_model with B = diag(R, R) for the two 3-blocks, so the report frame's
+    // Hessian B H Bᵀ has the same eigenvalues and the eigenvectors B V.
+    let eig = &h.eigen;
+    let vectors = match to_report {
         Some(r) => {
             let r: Matrix3<f64> = r.matrix().cast();
             let mut b = Matrix6::zeros();
             b.fixed_view_mut::<3, 3>(0, 0).copy_from(&r);
             b.fixed_view_mut::<3, 3>(3, 3).copy_from(&r);
-            b * h * b.transpose()
+            b * eig.eigenvectors
         }
-        None => *h,
+        None => eig.eigenvectors,
     };
-    let eig = SymmetricEigen::new(h);
     let (mut weakest, mut min) = (0, f64::INFINITY);
     for (k, &l) in eig.eigenvalues.iter().enumerate() {
         if l < min {
@@ -61,7 +104,7 @@ pub fn observability(h: &Matrix6<f64>, to_report: Option<&Rotation3<f32>>) -> Ob
         }
     }
     let mut direction = [0.0f32; AXES];
-    let column = eig.eigenvectors.column(weakest);
+    let column = vectors.column(weakest);
     let largest = column
         .iter()
         .copied()
@@ -75,7 +118,7 @@ pub fn observability(h: &Matrix6<f64>, to_report: Option<&Rotation3<f32>>) -> Ob
         let variance: f64 = eig
             .eigenvalues
             .iter()
-            .zip(eig.eigenvectors.column_iter())
+            .zip(vectors.column_iter())
             .map(|(&l, v)| {
                 let vi = v.get(i).copied().unwrap_or(0.0);
                 vi * vi / l.max(EIGENVALUE_FLOOR)
@@ -132,7 +175,7 @@ mod tests {
     use nalgebra::Vector3;
 
     /// The normalized Hessian of unit-weight point-to-plane terms (points `p`, normals `n`).
-    fn hessian(terms: &[([f64; 3], [f64; 3])]) -> Matrix6<f64> {
+    fn hessian(terms: &[([f64; 3], [f64; 3])]) -> SelfHessian {
         let mut h = Matrix6::zeros();
         for (p, n) in terms {
             let (p, n) = (Vector3::from(*p), Vector3::from(*n));
@@ -140,7 +183,7 @@ mod tests {
             let j = nalgebra::Vector6::new(c.x, c.y, c.z, n.x, n.y, n.z);
             h += j * j.transpose();
         }
-        h / terms.len() as f64
+        SelfHessian::new(h / terms.len() as f64, terms.len() as u32, 1.0)
     }
 
     fn flat_ground() -> Vec<([f64; 3], [f64; 3])> {
