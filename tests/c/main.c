@@ -164,7 +164,8 @@ static void check_bad_input(lidarpose *lp, const float *good, size_t n, uint64_t
 }
 
 /* After a reset: a scan 1 ns after the previous one, a scan with one valid point and a scan of
-   identical points are accepted and flagged untrusted, each with its own flag. */
+   identical points are accepted and flagged untrusted, each with its own flag; then a flat
+   plane, whose weak axes are named. */
 static void check_flagged_scans(lidarpose *lp, const float *good, size_t n) {
     lidarpose_estimate est;
     CHECK_STATUS(lidarpose_reset(lp), LIDARPOSE_STATUS_OK);
@@ -189,6 +190,33 @@ static void check_flagged_scans(lidarpose *lp, const float *good, size_t n) {
         CHECK((est.health.flags & (LIDARPOSE_HEALTH_REFINE_FAILED | LIDARPOSE_HEALTH_DEGENERATE)) != 0,
               "identical points: refinement not flagged (flags %u)", (unsigned)est.health.flags);
         CHECK((est.health.flags & LIDARPOSE_HEALTH_UNTRUSTED) != 0, "identical points: trusted");
+        /* Per-axis trust: the scan's rays onto a flat plane normal to the boresight, twice. The
+           in-plane translations and the turn about the boresight are the weak axes (no
+           information), the weak direction lies among them, and the other three stay pinned. */
+        const float plane_z = mid[2];
+        for (size_t i = 0; i < n; i++) {
+            const float *p = good + 3 * i;
+            const float k = p[2] > 0.0f ? plane_z / p[2] : NAN;
+            for (int j = 0; j < 3; j++) {
+                one[3 * i + j] = p[j] * k;
+            }
+        }
+        CHECK_STATUS(lidarpose_reset(lp), LIDARPOSE_STATUS_OK);
+        CHECK_STATUS(lidarpose_push_scan(lp, one, n, 2000000000ull, &est), LIDARPOSE_STATUS_OK);
+        CHECK_STATUS(lidarpose_push_scan(lp, one, n, 2500000000ull, &est), LIDARPOSE_STATUS_OK);
+        const uint32_t hidden = LIDARPOSE_HEALTH_AXIS_RZ | LIDARPOSE_HEALTH_AXIS_TX | LIDARPOSE_HEALTH_AXIS_TY;
+        CHECK((est.health.flags & LIDARPOSE_HEALTH_WEAK_AXIS) != 0 && est.health.refine_weak_axes == hidden,
+              "flat plane: flags 0x%x, weak axes 0x%x", (unsigned)est.health.flags,
+              (unsigned)est.health.refine_weak_axes);
+        for (int i = 0; i < 6; i++) {
+            const int weak = (hidden & (1u << i)) != 0;
+            const float info = est.health.refine_axis_information[i];
+            CHECK(weak ? info < LIDARPOSE_HEALTH_AXIS_MIN_INFORMATION : info > LIDARPOSE_HEALTH_AXIS_MIN_INFORMATION,
+                  "flat plane: axis %d information %g", i, (double)info);
+            CHECK(weak || fabsf(est.health.refine_weak_direction[i]) < 1e-3f,
+                  "flat plane: weak direction component %d is %g", i,
+                  (double)est.health.refine_weak_direction[i]);
+        }
         free(one);
     }
 }
