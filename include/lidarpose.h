@@ -130,7 +130,9 @@
 #define LIDARPOSE_HEALTH_PRIOR_OVERRULED (1 << 12)
 
 // Some axis of the estimate is weakly constrained by the terrain: its information
-// ([`Health::refine_axis_information`]) is under [`HEALTH_AXIS_MIN_INFORMATION`], or its
+// ([`Health::refine_axis_information`]) is under [`HEALTH_AXIS_MIN_INFORMATION`] or under
+// the refinement's remap threshold (the registration left that axis at the network's
+// value; the profile's `remap_eigenvalue`, see the C header's config notes), or its
 // standard deviation ([`Health::refine_axis_sigma`]) exceeds [`HEALTH_AXIS_SIGMA_DEG`] or
 // [`HEALTH_AXIS_SIGMA_M`], and
 // [`Health::refine_weak_axes`] says which (`HEALTH_AXIS_*` bits). The other axes may be used:
@@ -294,7 +296,18 @@ enum lidarpose_refine_mode
 #endif // defined(__cplusplus) || __STDC_VERSION__ >= 202311L
  {
   // The sensor profile's shipped setting (`lidarpose_config_default` writes its
-  // iterations and stride into `refine_iterations` and `refine_stride`).
+  // iterations and stride into `refine_iterations` and `refine_stride`), with the
+  // profile's solution remapping: on the VLP-16 drone profile each Gauss–Newton step
+  // keeps only the directions whose normalized eigenvalue is at least 0.1, and the
+  // network's pose stands along the others, whose axes the health word then marks
+  // weak (`LIDARPOSE_HEALTH_WEAK_AXIS`, `refine_weak_axes`); the flash and HDL-32E
+  // profiles take the full step. Every profile registers against the older scan.
+  //
+  // Memory, fixed at `lidarpose_new` and never grown: two grids of 48 bytes a cell
+  // (flash 128 × 128: 786,432 bytes; VLP-16 16 × 1800: 1,382,400; HDL-32E 32 × 2170:
+  // 3,333,120). The local map of the Rust API (`lidarpose_core::refine::local_map`; no
+  // profile uses it) would add `slots · (8 + 3 · points_per_voxel) · 4` bytes, 4,194,304
+  // at its defaults.
   LIDARPOSE_REFINE_MODE_DEFAULT = 0,
   // Off: the network's pose is the answer.
   LIDARPOSE_REFINE_MODE_OFF = 1,
@@ -381,8 +394,10 @@ typedef struct lidarpose_health {
   // Translation between the network's and the refined pose, metres (0 when not applied).
   float refine_correction_m;
   // `HEALTH_AXIS_*` bits of the weak axes ([`HEALTH_WEAK_AXIS`]): information under
-  // [`HEALTH_AXIS_MIN_INFORMATION`], or `refine_axis_sigma` above [`HEALTH_AXIS_SIGMA_DEG`]
-  // or [`HEALTH_AXIS_SIGMA_M`]; 0 where the refinement did not judge the scan.
+  // [`HEALTH_AXIS_MIN_INFORMATION`] or under the refinement's remap threshold (the axis
+  // was left at the network's value), or `refine_axis_sigma` above
+  // [`HEALTH_AXIS_SIGMA_DEG`] or [`HEALTH_AXIS_SIGMA_M`]; 0 where the refinement did not
+  // judge the scan.
   uint32_t refine_weak_axes;
   // The motion the newer scan constrains least: the unit eigenvector of
   // `refine_min_eigenvalue`, rotation about x, y, z (radians times the scan's mean range)

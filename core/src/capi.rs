@@ -39,7 +39,18 @@ pub use status::Status;
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
 pub enum RefineMode {
     /// The sensor profile's shipped setting (`lidarpose_config_default` writes its
-    /// iterations and stride into `refine_iterations` and `refine_stride`).
+    /// iterations and stride into `refine_iterations` and `refine_stride`), with the
+    /// profile's solution remapping: on the VLP-16 drone profile each Gauss–Newton step
+    /// keeps only the directions whose normalized eigenvalue is at least 0.1, and the
+    /// network's pose stands along the others, whose axes the health word then marks
+    /// weak (`LIDARPOSE_HEALTH_WEAK_AXIS`, `refine_weak_axes`); the flash and HDL-32E
+    /// profiles take the full step. Every profile registers against the older scan.
+    ///
+    /// Memory, fixed at `lidarpose_new` and never grown: two grids of 48 bytes a cell
+    /// (flash 128 × 128: 786,432 bytes; VLP-16 16 × 1800: 1,382,400; HDL-32E 32 × 2170:
+    /// 3,333,120). The local map of the Rust API (`lidarpose_core::refine::local_map`; no
+    /// profile uses it) would add `slots · (8 + 3 · points_per_voxel) · 4` bytes, 4,194,304
+    /// at its defaults.
     Default = 0,
     /// Off: the network's pose is the answer.
     Off = 1,

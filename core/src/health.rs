@@ -68,7 +68,9 @@ pub const HEALTH_FRAME_EARLY: u32 = 1 << 11;
 pub const HEALTH_PRIOR_OVERRULED: u32 = 1 << 12;
 
 /// Some axis of the estimate is weakly constrained by the terrain: its information
-/// ([`Health::refine_axis_information`]) is under [`HEALTH_AXIS_MIN_INFORMATION`], or its
+/// ([`Health::refine_axis_information`]) is under [`HEALTH_AXIS_MIN_INFORMATION`] or under
+/// the refinement's remap threshold (the registration left that axis at the network's
+/// value; the profile's `remap_eigenvalue`, see the C header's config notes), or its
 /// standard deviation ([`Health::refine_axis_sigma`]) exceeds [`HEALTH_AXIS_SIGMA_DEG`] or
 /// [`HEALTH_AXIS_SIGMA_M`], and
 /// [`Health::refine_weak_axes`] says which (`HEALTH_AXIS_*` bits). The other axes may be used:
@@ -184,8 +186,10 @@ pub struct Health {
     /// Translation between the network's and the refined pose, metres (0 when not applied).
     pub refine_correction_m: f32,
     /// `HEALTH_AXIS_*` bits of the weak axes ([`HEALTH_WEAK_AXIS`]): information under
-    /// [`HEALTH_AXIS_MIN_INFORMATION`], or `refine_axis_sigma` above [`HEALTH_AXIS_SIGMA_DEG`]
-    /// or [`HEALTH_AXIS_SIGMA_M`]; 0 where the refinement did not judge the scan.
+    /// [`HEALTH_AXIS_MIN_INFORMATION`] or under the refinement's remap threshold (the axis
+    /// was left at the network's value), or `refine_axis_sigma` above
+    /// [`HEALTH_AXIS_SIGMA_DEG`] or [`HEALTH_AXIS_SIGMA_M`]; 0 where the refinement did not
+    /// judge the scan.
     pub refine_weak_axes: u32,
     /// The motion the newer scan constrains least: the unit eigenvector of
     /// `refine_min_eigenvalue`, rotation about x, y, z (radians times the scan's mean range)
@@ -286,7 +290,16 @@ impl Health {
     /// information, the per-axis standard deviation and the weak axes (see
     /// [`HEALTH_WEAK_AXIS`]). Flag:
     /// [`HEALTH_WEAK_AXIS`]. Nothing where the refinement had no Hessian (no points).
-    pub fn record_observability(&mut self, r: &Refined, to_output: Option<&Rotation3<f32>>) {
+    ///
+    /// `remap_eigenvalue` is the refinement's [`crate::refine::RefineConfig::remap_eigenvalue`]:
+    /// an axis whose information is under it is weak too, since the registration's steps
+    /// left (nearly) all of it at the seed, the network's value, not the geometry's.
+    pub fn record_observability(
+        &mut self,
+        r: &Refined,
+        to_output: Option<&Rotation3<f32>>,
+        remap_eigenvalue: f32,
+    ) {
         let Some(h) = &r.self_hessian else {
             return;
         };
@@ -302,7 +315,10 @@ impl Health {
                 HEALTH_AXIS_SIGMA_M
             };
             // NaN (no terms) and infinite (no information) are weak too.
-            info.is_nan() || sigma.is_nan() || info < HEALTH_AXIS_MIN_INFORMATION || sigma > limit
+            info.is_nan()
+                || sigma.is_nan()
+                || info < HEALTH_AXIS_MIN_INFORMATION.max(remap_eigenvalue)
+                || sigma > limit
         };
         self.refine_weak_axes = (0..6)
             .zip(o.information.iter().zip(self.refine_axis_sigma.iter()))

@@ -13,7 +13,7 @@
 use crate::align::{AlignConfig, Level};
 use crate::projection::{Normalization, ProjectionConfig};
 use crate::refine::grid::SensorGrid;
-use crate::refine::RefineConfig;
+use crate::refine::{BackEnd, RefineConfig};
 
 /// The sensor profile: the sensor, the models trained for it and the engine's configuration.
 #[repr(u32)]
@@ -250,12 +250,47 @@ impl Sensor {
         false
     }
 
+    /// The refinement's solution remapping ([`RefineConfig::remap_eigenvalue`]): each
+    /// Gauss–Newton step keeps only the directions of normalized eigenvalue ≥ this, and the
+    /// network's pose stands along the others (their axes are then weak in the health word).
+    ///
+    /// * The drone takes 0.1, chosen on its validation split (CNN-LSTM + refinement mean /
+    ///   median T_error, `lidarpose-verify report --scenario drone-mockup --split val
+    ///   [--refine-remap R]`): 12.07 / 11.44 % at 0 (the full step), 10.91 / 9.89 at 0.02,
+    ///   10.57 / 9.35 at 0.05, 10.45 / 9.09 at 0.1 and at 0.2, 10.56 / 9.06 at 0.3; the
+    ///   network alone 10.85 / 9.48. Seeded with the truth, the full step walks 13 mm and
+    ///   0.33° per frame off it along the track (Velodyne z) and about x; at 0.1 it stays
+    ///   within 0.06 mm and 0.001° there (the minimum of the pair's cost is not at the truth
+    ///   along those axes, and the Hessian shows them as its weakest).
+    /// * The flash and the HDL-32E take 0 (the full step): the lunar figures are unchanged,
+    ///   and there are no HDL-32E sequences to choose on.
+    pub const fn remap_eigenvalue(self) -> f32 {
+        match self {
+            Sensor::Vlp16Drone => 0.1,
+            Sensor::FlashLunar | Sensor::Hdl32e => 0.0,
+        }
+    }
+
+    /// What the refinement registers against ([`BackEnd`]): the older scan, for every
+    /// profile. The drone's local map ([`crate::refine::DEFAULT_LOCAL_MAP`]) lost on its
+    /// validation split (mean / median T_error, `--refine-back-end map|both`: the map alone
+    /// 18.87 / 19.14 %, 13.22 / 10.68 with remapping at 0.1, the pair then the map 13.04 /
+    /// 10.41, against 10.45 / 9.09 for the pair with remapping), at over twice the
+    /// refinement's time. The VLP-16's 3 cm range noise is five times a frame's motion:
+    /// the map's nearest points and voxel normals are noisier than the pair's grid normals
+    /// (models/MODEL_CARD.md, "The local map").
+    pub const fn back_end(self) -> BackEnd {
+        BackEnd::FrameToFrame
+    }
+
     /// The shipped refinement on the profile's grid ([`Sensor::refine_iterations_stride`],
-    /// [`Sensor::deskew`]).
+    /// [`Sensor::deskew`], [`Sensor::remap_eigenvalue`], [`Sensor::back_end`]).
     pub fn refine(self) -> RefineConfig {
         let (iterations, stride) = self.refine_iterations_stride();
         RefineConfig {
             deskew: self.deskew(),
+            remap_eigenvalue: self.remap_eigenvalue(),
+            back_end: self.back_end(),
             ..RefineConfig::projective(self.grid(), iterations, stride)
         }
     }

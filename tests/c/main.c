@@ -205,6 +205,10 @@ static void check_flagged_scans(lidarpose *lp, const float *good, size_t n) {
         CHECK_STATUS(lidarpose_push_scan(lp, one, n, 2000000000ull, &est), LIDARPOSE_STATUS_OK);
         CHECK_STATUS(lidarpose_push_scan(lp, one, n, 2500000000ull, &est), LIDARPOSE_STATUS_OK);
         const uint32_t hidden = LIDARPOSE_HEALTH_AXIS_RZ | LIDARPOSE_HEALTH_AXIS_TX | LIDARPOSE_HEALTH_AXIS_TY;
+        const uint32_t seen = LIDARPOSE_HEALTH_AXIS_RX | LIDARPOSE_HEALTH_AXIS_RY | LIDARPOSE_HEALTH_AXIS_TZ;
+        /* The plane's two tilts and the move along its normal stay trusted. */
+        CHECK((est.health.refine_weak_axes & seen) == 0, "flat plane: weak axes 0x%x include a seen one",
+              (unsigned)est.health.refine_weak_axes);
         CHECK((est.health.flags & LIDARPOSE_HEALTH_WEAK_AXIS) != 0 && est.health.refine_weak_axes == hidden,
               "flat plane: flags 0x%x, weak axes 0x%x", (unsigned)est.health.flags,
               (unsigned)est.health.refine_weak_axes);
@@ -539,6 +543,11 @@ int main(int argc, char **argv) {
                 norm += (double)est.health.refine_weak_direction[i] * est.health.refine_weak_direction[i];
                 CHECK(isfinite(est.health.refine_axis_sigma[i]) && est.health.refine_axis_sigma[i] > 0.0f,
                       "frame %d: axis %d sigma %g", k, i, (double)est.health.refine_axis_sigma[i]);
+                /* Under the weak-axis limits: degrees for the turns, metres for the moves. */
+                const double limit = i < 3 ? LIDARPOSE_HEALTH_AXIS_SIGMA_DEG * 3.14159265358979 / 180.0
+                                           : LIDARPOSE_HEALTH_AXIS_SIGMA_M;
+                CHECK(est.health.refine_axis_sigma[i] < limit, "frame %d: axis %d sigma %g over %g", k, i,
+                      (double)est.health.refine_axis_sigma[i], limit);
             }
             CHECK(fabs(norm - 1.0) < 1e-4, "frame %d: weak direction norm %g", k, norm);
             CHECK(est.health.refine_weak_axes == 0 && (est.health.flags & LIDARPOSE_HEALTH_WEAK_AXIS) == 0,

@@ -57,5 +57,6 @@ check() {
 check "the demo (cargo run -p lidarpose-cli)" normal,build -p lidarpose-cli
 check "the header test (cargo test -p lidarpose-capi)" normal,build,dev -p lidarpose-capi
 check "golden and timing (cargo run -p lidarpose-verify)" normal,build -p lidarpose-verify
+check "the Python package (maturin: cargo rustc -p lidarpose-python)" normal,build -p lidarpose-python
 [[ $status == 0 ]] && echo "feature sets agree across the CI builds"
 exit $status

@@ -101,7 +101,7 @@ pub fn associate(est: &PoseTrack, gt: &PoseTrack, max_diff: f64) -> (PoseTrack, 
 }
 
 /// The paper's metrics on associated trajectories.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Accuracy {
     /// Poses compared.
     pub poses: usize,

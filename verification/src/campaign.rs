@@ -27,8 +27,8 @@ pub fn campaign_descent(scenario: Scenario, seed: u64, i: u64) -> DescentSpec {
     }
 }
 
-/// One run's figures per row.
-#[derive(Clone, Debug, serde::Serialize)]
+/// One run's figures per row (read back from JSON by the Ray campaign's merge).
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct RunRecord {
     /// The descent.
     #[serde(flatten)]
@@ -58,6 +58,55 @@ pub struct RowRecord {
     pub min_eigenvalue: Option<f32>,
     /// Median step latency over the run, ms (measured while the other runs share the cores).
     pub latency_p50_ms: f64,
+}
+
+/// [`RowRecord`] as JSON holds it (the label an owned string).
+#[derive(serde::Deserialize)]
+pub struct RowRecordJson {
+    /// The row's label.
+    pub label: String,
+    /// Its metrics (`None`: too few poses).
+    pub metrics: Option<Metrics>,
+    /// Scans refused.
+    pub refused: usize,
+    /// Estimates flagged untrusted by the health word.
+    pub untrusted: usize,
+    /// Estimates whose refinement was applied.
+    pub refined: usize,
+    /// Estimates flagged degenerate.
+    pub degenerate: usize,
+    /// The smallest normalized Hessian eigenvalue met (`None`: never refined).
+    pub min_eigenvalue: Option<f32>,
+    /// Median step latency over the run, ms (measured while the other runs share the cores).
+    pub latency_p50_ms: f64,
+}
+
+impl<'de> serde::Deserialize<'de> for RowRecord {
+    /// Through [`RowRecordJson`] (a derive would borrow the label from the input).
+    fn deserialize<D: serde::Deserializer<'de>>(de: D) -> Result<Self, D::Error> {
+        RowRecordJson::deserialize(de)?
+            .try_into()
+            .map_err(serde::de::Error::custom)
+    }
+}
+
+impl TryFrom<RowRecordJson> for RowRecord {
+    type Error = String;
+
+    /// The label mapped to the shipped rows' own ([`crate::run::static_label`]).
+    fn try_from(j: RowRecordJson) -> Result<RowRecord, String> {
+        Ok(RowRecord {
+            label: crate::run::static_label(&j.label)
+                .ok_or_else(|| format!("{:?} is not a row of the reports", j.label))?,
+            metrics: j.metrics,
+            refused: j.refused,
+            untrusted: j.untrusted,
+            refined: j.refined,
+            degenerate: j.degenerate,
+            min_eigenvalue: j.min_eigenvalue,
+            latency_p50_ms: j.latency_p50_ms,
+        })
+    }
 }
 
 /// Runs `specs` in parallel, each worker with its own engines. `done` is called after each

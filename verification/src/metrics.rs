@@ -10,7 +10,7 @@ use crate::segments::{segment_error_for, SegmentError};
 pub const MAX_DIFF_S: f64 = 0.01;
 
 /// All metrics of one trajectory against its ground truth.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Metrics {
     /// The paper's: T_error, e^T (no alignment), roll/pitch/yaw MAE and std.
     #[serde(flatten)]

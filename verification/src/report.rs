@@ -13,7 +13,7 @@ use crate::timing::{run_frames, timing_descent, timing_scans, wall_report, WallR
 use lidarpose_std::sim::dataset::Split;
 use lidarpose_std::sim::Scenario;
 use std::fmt::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Frames of the serial timing run behind Table 6.
 pub const TIMING_FRAMES: usize = 200;
@@ -324,16 +324,49 @@ pub fn campaign(
     let out = run_all(models, scenario, rows, &specs, done)?;
     let records: Vec<RunRecord> = out.iter().map(record).collect();
     let labels: Vec<&'static str> = rows.iter().map(|r| r.label).collect();
-    Ok(CampaignReport {
+    Ok(campaign_report(
+        scenario,
+        seed,
+        records,
+        &labels,
+        start.elapsed().as_secs_f64(),
+        rayon::current_num_threads(),
+    ))
+}
+
+/// The campaign of `records` (in run order), whoever ran them: this machine's pool
+/// ([`campaign`]) or a cluster's tasks (the Python package's `lidarpose.campaign`, which
+/// hands the records back as JSON). `workers`: the threads or worker processes.
+pub fn campaign_report(
+    scenario: Scenario,
+    seed: u64,
+    records: Vec<RunRecord>,
+    labels: &[&'static str],
+    wall_s: f64,
+    workers: usize,
+) -> CampaignReport {
+    CampaignReport {
         scenario: scenario.name(),
         seed,
         runs: records.len(),
-        wall_s: start.elapsed().as_secs_f64(),
-        threads: rayon::current_num_threads(),
-        rows: summarize(&records, &labels),
+        wall_s,
+        threads: workers,
+        rows: summarize(&records, labels),
         requirements: requirements(scenario, &records),
         records,
-    })
+    }
+}
+
+/// Writes `c` as `campaign_<scenario>_<seed>.md` and `.json` under `out` (the JSON pretty,
+/// one final newline). Returns the two paths.
+pub fn write_campaign(c: &CampaignReport, out: &Path) -> Result<[PathBuf; 2], ReportError> {
+    let stem = out.join(format!("campaign_{}_{}", c.scenario, c.seed));
+    let (md, json) = (stem.with_extension("md"), stem.with_extension("json"));
+    write_text(&md, &campaign_markdown(c))?;
+    let text = serde_json::to_string_pretty(c)
+        .map_err(|e| ReportError::Io(format!("{}: {e}", json.display())))?;
+    write_text(&json, &(text + "\n"))?;
+    Ok([md, json])
 }
 
 /// A campaign's Markdown summary.

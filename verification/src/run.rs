@@ -18,10 +18,13 @@ use std::time::Instant;
 
 /// One descent: scenario and seeds (the simulator makes the same descent from them
 /// everywhere).
-#[derive(Copy, Clone, Debug, PartialEq, Eq, serde::Serialize)]
+#[derive(Copy, Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct DescentSpec {
     /// The scenario.
-    #[serde(serialize_with = "scenario_name")]
+    #[serde(
+        serialize_with = "scenario_name",
+        deserialize_with = "scenario_from_name"
+    )]
     pub scenario: Scenario,
     /// Terrain seed.
     pub terrain_seed: u64,
@@ -43,6 +46,21 @@ impl DescentSpec {
 
 fn scenario_name<S: serde::Serializer>(s: &Scenario, ser: S) -> Result<S::Ok, S::Error> {
     ser.serialize_str(s.name())
+}
+
+fn scenario_from_name<'de, D: serde::Deserializer<'de>>(de: D) -> Result<Scenario, D::Error> {
+    let name = <String as serde::Deserialize>::deserialize(de)?;
+    name.parse().map_err(serde::de::Error::custom)
+}
+
+/// `label` as the `'static` label of a shipped row ([`shipped_rows`]), for records read
+/// back from JSON.
+pub fn static_label(label: &str) -> Option<&'static str> {
+    shipped_rows(Scenario::LunarDescent)
+        .into_iter()
+        .chain(shipped_rows(Scenario::DroneMockup))
+        .map(|r| r.label)
+        .find(|l| *l == label)
 }
 
 /// The dataset the shipped models were trained on (models/MODEL_CARD.md:
@@ -206,8 +224,10 @@ impl RowEstimator {
                     // Not applied: constant velocity carries on.
                     *last = r.relative;
                     accumulator.push(last);
+                    refiner.commit_with(last);
+                } else {
+                    refiner.commit();
                 }
-                refiner.commit();
                 *frames += 1;
                 Ok((accumulator.pose(), None, None))
             }

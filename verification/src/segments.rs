@@ -14,7 +14,7 @@ pub const KITTI_LENGTHS_M: [f64; 8] = [100.0, 200.0, 300.0, 400.0, 500.0, 600.0,
 pub const KITTI_STEP_FRAMES: usize = 10;
 
 /// The mean segment error.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SegmentError {
     /// Segments scored.
     pub segments: usize,

@@ -411,8 +411,10 @@ fn a_wrong_rotation_prior_does_not_win() {
 /// The per-axis figures over the first test descent of each scenario (the model card's
 /// "Per-axis trust" table, printed with `--nocapture`): on the cratered lunar descent no axis
 /// is weak, the least constrained motion is the turn about the boresight, and its standard
-/// deviation is the size of the shipped system's yaw error; on the drone mock-up no axis is
-/// weak either (the figures do not see its sampling bias; see the model card).
+/// deviation is the size of the shipped system's yaw error. On the drone mock-up the axes
+/// the profile's remapped refinement leaves at the network's value are marked: the
+/// along-track translation (Velodyne z, across the rings) on every frame, with the turns
+/// about x and y, and never the range axis x (issue #19, must-show 5).
 #[test]
 fn per_axis_trust_over_the_first_test_descents() {
     for (scenario, model) in [
@@ -423,6 +425,7 @@ fn per_axis_trust_over_the_first_test_descents() {
         let d = split_descents(scenario, Split::Test)[0].descent().unwrap();
         let mut sigmas: Vec<[f32; 6]> = Vec::new();
         let (mut weak, mut yaw_weakest, mut yaw_err) = (0, 0, 0.0f64);
+        let mut weak_by_axis = [0usize; 6];
         let mut prev: Option<Isometry3<f64>> = None;
         for f in d.iter() {
             let a = on.step(&f.xyz(), f.t_ns).unwrap();
@@ -430,6 +433,9 @@ fn per_axis_trust_over_the_first_test_descents() {
                 let h = a.health;
                 sigmas.push(h.refine_axis_sigma);
                 weak += usize::from(h.has(HEALTH_WEAK_AXIS));
+                for (i, w) in weak_by_axis.iter_mut().enumerate() {
+                    *w += usize::from(h.refine_weak_axes & (1 << i) != 0);
+                }
                 let w = h.refine_weak_direction;
                 yaw_weakest += usize::from((0..6).all(|i| w[2].abs() >= w[i].abs()));
                 let gt = RelativePose::between(&p, &f.w_t_l);
@@ -464,7 +470,16 @@ fn per_axis_trust_over_the_first_test_descents() {
             show(0.5),
             show(1.0)
         );
-        assert_eq!(weak, 0, "{scenario:?}");
+        println!("{scenario:?}: weak frames by axis rx ry rz tx ty tz {weak_by_axis:?}");
+        if scenario == Scenario::DroneMockup {
+            // The along-track axis (Velodyne z, across the rings), which the remapped
+            // refinement leaves at the network's value, is marked on most frames, ...
+            assert!(weak_by_axis[5] * 10 > n * 8, "{weak_by_axis:?} of {n}");
+            // ... and the axes the scans do fix (the range axis x, down at the floor) never.
+            assert_eq!(weak_by_axis[3], 0, "{weak_by_axis:?}");
+        } else {
+            assert_eq!(weak, 0, "{scenario:?}");
+        }
         if scenario == Scenario::LunarDescent {
             assert!(yaw_weakest * 10 > n * 9, "{yaw_weakest} of {n}");
             let yaw_sigma_deg = f64::from(quantile(2, 0.5).to_degrees());
@@ -568,4 +583,195 @@ fn a_smeared_sweep_is_deskewed_before_the_refinement() {
         deskewed < 3.0 * unsmeared,
         "deskewed {deskewed} m, unsmeared {unsmeared} m"
     );
+}
+
+/// The local map (issue #19, item 2) on a sequence over wavy ground: 30 VLP-16 sweeps 2 cm
+/// and 0.3° apart, each registered from a seed 1 cm and 0.1° off the truth, against the
+/// older sweep alone or against the map of the sweeps before it. Both land within
+/// millimetres of the truth on every frame (worst 5.5 and 9.3 mm), but the pair's errors add
+/// up along the sequence (39.5 mm at the end) and the map's do not (1.6 mm).
+#[test]
+fn the_local_map_registers_a_sequence_from_a_perturbed_seed() {
+    use lidarpose_core::refine::{BackEnd, Refiner};
+    let ground = |x: f64, y: f64| 0.25 * (x / 1.3).sin() * (y / 0.9).cos() + 0.15 * (x / 0.6).cos();
+    let mount = Vlp16::default().mount();
+    let step = Isometry3::from_parts(
+        Translation3::new(0.02, 0.005, 0.0),
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.3f64.to_radians()),
+    );
+    let body0 = Isometry3::from_parts(Translation3::new(0.0, 0.0, 1.5), UnitQuaternion::identity());
+    let frames = 30;
+    let scans: Vec<(Isometry3<f64>, Vec<[f32; 3]>)> = (0..frames)
+        .map(|k| {
+            let mut body = body0;
+            for _ in 0..k {
+                body *= step;
+            }
+            let s = body * mount;
+            (s, vlp16_scan(&s, &ground))
+        })
+        .collect();
+    let off = RelativePose {
+        rotation: Rotation3::from_axis_angle(&Vector3::x_axis(), 0.1f32.to_radians()),
+        translation: Vector3::new(0.01, 0.0, 0.0),
+    };
+    let mut results = Vec::new();
+    for back_end in [BackEnd::FrameToFrame, BackEnd::LocalMap] {
+        // The full Gauss–Newton step: this scene constrains every axis.
+        let cfg = RefineConfig {
+            back_end,
+            remap_eigenvalue: 0.0,
+            ..Sensor::Vlp16Drone.refine()
+        };
+        let mut r = Refiner::with_owned_storage(cfg).unwrap();
+        let (mut worst, mut end) = (0.0f32, Isometry3::identity());
+        for (k, (pose, scan)) in scans.iter().enumerate() {
+            r.prepare(scan);
+            if k == 0 {
+                r.commit();
+                continue;
+            }
+            let truth = RelativePose::between(&scans[k - 1].0, pose);
+            let seed = RelativePose {
+                rotation: off.rotation * truth.rotation,
+                translation: truth.translation + off.translation,
+            };
+            let out = r.refine(&seed);
+            assert!(out.applied(), "{back_end:?} frame {k}: {:?}", out.fallback);
+            worst = worst.max((out.relative.translation - truth.translation).norm());
+            r.commit_with(&out.relative);
+            let rel = Isometry3::from_parts(
+                Translation3::from(out.relative.translation.cast::<f64>()),
+                UnitQuaternion::from_rotation_matrix(&out.relative.rotation.cast::<f64>()),
+            );
+            end *= rel.inverse();
+        }
+        let true_end = scans[0].0.inverse() * scans[frames - 1].0;
+        let drift = (end.translation.vector - true_end.translation.vector).norm();
+        println!(
+            "{back_end:?}: worst frame {:.2} mm, end drift {:.2} mm",
+            worst * 1e3,
+            drift * 1e3
+        );
+        results.push((worst, drift));
+    }
+    let [(pair_worst, pair_drift), (map_worst, map_drift)] = results[..] else {
+        unreachable!()
+    };
+    // Each frame near the truth from a seed 1 cm off, both ways.
+    assert!(pair_worst < 0.01 && map_worst < 0.015, "{results:?}");
+    // The pair's per-frame errors add up; the map's do not.
+    assert!(
+        map_drift < 0.005 && map_drift < 0.25 * pair_drift,
+        "{results:?}"
+    );
+}
+
+/// Seeded with the truth on a drone descent (the first of the validation split, on which
+/// the profile's remap threshold was chosen), the full Gauss–Newton step walks off the truth
+/// along the track (Velodyne z, across the rings) and about x, where the pair's cost has its
+/// minimum elsewhere, farther than the network alone is; with the profile's solution
+/// remapping it keeps the seed there. The local map, built at the true poses, walks off the
+/// truth across the fan more than the pair does (the model card's "The drone's back end").
+#[test]
+fn seeded_with_the_truth_the_remapped_drone_refinement_keeps_it_along_the_track() {
+    use lidarpose_core::refine::Refiner;
+    let d = split_descents(Scenario::DroneMockup, Split::Val)[0]
+        .descent()
+        .unwrap();
+    let frames: Vec<_> = d.iter().collect();
+    let shipped = Sensor::Vlp16Drone.refine();
+    assert!(shipped.remap_eigenvalue > 0.0);
+    let mut mae = Vec::new();
+    for remap in [0.0, shipped.remap_eigenvalue] {
+        let cfg = RefineConfig {
+            remap_eigenvalue: remap,
+            ..shipped
+        };
+        let mut r = Refiner::with_owned_storage(cfg).unwrap();
+        let (mut tz_mm, mut rx_deg, mut n) = (0.0f64, 0.0f64, 0);
+        for (k, f) in frames.iter().enumerate() {
+            r.prepare(&f.xyz());
+            if k > 0 {
+                let truth = RelativePose::between(&frames[k - 1].w_t_l, &f.w_t_l);
+                let out = r.refine(&truth);
+                assert!(
+                    out.applied(),
+                    "remap {remap}, frame {k}: {:?}",
+                    out.fallback
+                );
+                let e = (truth.rotation.inverse() * out.relative.rotation).scaled_axis();
+                rx_deg += f64::from(e.x.abs()).to_degrees();
+                tz_mm += f64::from((out.relative.translation - truth.translation).z.abs()) * 1e3;
+                n += 1;
+            }
+            r.commit();
+        }
+        mae.push((tz_mm / n as f64, rx_deg / n as f64));
+    }
+    // The local map (full step), built at the true poses, on the same frames: it walks off
+    // the truth across the fan (y) more than the pair does.
+    let map_cfg = RefineConfig {
+        remap_eigenvalue: 0.0,
+        back_end: lidarpose_core::refine::BackEnd::LocalMap,
+        ..shipped
+    };
+    let mut m = Refiner::with_owned_storage(map_cfg).unwrap();
+    let mut pair = Refiner::with_owned_storage(RefineConfig {
+        remap_eigenvalue: 0.0,
+        ..shipped
+    })
+    .unwrap();
+    let (mut map_err, mut pair_err, mut frames_in) = ([0.0f64; 2], [0.0f64; 2], 0);
+    for (k, f) in frames.iter().enumerate() {
+        m.prepare(&f.xyz());
+        pair.prepare(&f.xyz());
+        if k == 0 {
+            m.commit();
+            pair.commit();
+            continue;
+        }
+        let truth = RelativePose::between(&frames[k - 1].w_t_l, &f.w_t_l);
+        for (r, err) in [(&m, &mut map_err), (&pair, &mut pair_err)] {
+            let out = r.refine(&truth);
+            let e = (truth.rotation.inverse() * out.relative.rotation).scaled_axis();
+            err[0] += f64::from((out.relative.translation - truth.translation).y.abs()) * 1e3;
+            err[1] += f64::from(e.y.abs()).to_degrees();
+        }
+        frames_in += 1;
+        m.commit_with(&truth);
+        pair.commit();
+    }
+    let per = |e: [f64; 2]| e.map(|v| v / frames_in as f64);
+    let (map_err, pair_err) = (per(map_err), per(pair_err));
+    println!("drone, (ty mm, ry deg) MAE per frame from the truth: local map {map_err:?}, pair {pair_err:?}");
+    assert!(
+        map_err[0] > pair_err[0],
+        "map {map_err:?}, pair {pair_err:?}"
+    );
+
+    // The network alone on the same frames, for scale.
+    let (_, mut off) = engines(Scenario::DroneMockup, "flight_drone.onnx");
+    let (mut tz_mm, mut rx_deg, mut n) = (0.0f64, 0.0f64, 0);
+    for (k, f) in frames.iter().enumerate() {
+        let est = off.step(&f.xyz(), f.t_ns).unwrap();
+        if k > 0 {
+            let truth = RelativePose::between(&frames[k - 1].w_t_l, &f.w_t_l);
+            let e = (truth.rotation.inverse() * est.relative.rotation).scaled_axis();
+            rx_deg += f64::from(e.x.abs()).to_degrees();
+            tz_mm += f64::from((est.relative.translation - truth.translation).z.abs()) * 1e3;
+            n += 1;
+        }
+    }
+    let network = (tz_mm / n as f64, rx_deg / n as f64);
+    println!(
+        "drone, (tz mm, rx deg) MAE per frame: truth-seeded full step {:?}, remapped {:?}; \
+         the network alone {network:?}",
+        mae[0], mae[1]
+    );
+    // Measured: (13.0 mm, 0.33°) and (0.06 mm, 0.001°); the network (4.4 mm, 0.36°).
+    assert!(mae[0].0 > 5.0 && mae[0].1 > 0.1, "{mae:?}");
+    assert!(mae[1].0 < 0.5 && mae[1].1 < 0.01, "{mae:?}");
+    // From the truth, the full step ends farther off along the track than the network.
+    assert!(mae[0].0 > 2.0 * network.0, "{mae:?} against {network:?}");
 }

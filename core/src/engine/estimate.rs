@@ -17,7 +17,8 @@ pub struct StageTimes {
     /// so3, scaling and the extrinsic undone.
     pub so3_ns: u64,
     /// The refinement: the newer scan's grid and the Gauss–Newton iterations (the grid
-    /// alone when the refinement is off or on a reset frame).
+    /// alone when the refinement is off or on a reset frame), then the frame's commit (the
+    /// local map's insertion and eviction where it is on, the LSTM state, the pose).
     pub refine_ns: u64,
 }
 

@@ -109,6 +109,9 @@ struct Commit {
     t_ns: u64,
     state: Option<State>,
     accumulator: PoseAccumulator,
+    /// The final relative pose in the model's frame (the local map adds the scan at it);
+    /// `None` on a reset frame.
+    model_relative: Option<RelativePose>,
 }
 
 impl Engine {
@@ -313,7 +316,11 @@ impl Engine {
             return Err(Error::ArenaExhausted);
         }
         let (mut estimate, commit) = result?;
+        // The local map's insertion and eviction belong to the refinement's time.
+        let commit_start = std::time::Instant::now();
         self.commit(commit);
+        let commit_ns = u64::try_from(commit_start.elapsed().as_nanos()).unwrap_or(u64::MAX);
+        estimate.times.refine_ns = estimate.times.refine_ns.saturating_add(commit_ns);
         match after {
             Some(a) => estimate.health.arena_high_water = a.high_water as u64,
             None => estimate.health.flags |= HEALTH_ARENA_OFF,
@@ -376,9 +383,11 @@ impl Engine {
         health.record_rotation_block(raw_pose.orthonormality_residual());
         if let Some(r) = &refined {
             health.record_refinement(&network, r);
-            health.record_observability(r, e.map(|e| e.inverse()).as_ref());
+            let remap = cfg.refine.remap_eigenvalue;
+            health.record_observability(r, e.map(|e| e.inverse()).as_ref(), remap);
         }
-        let relative = stages::to_sensor_frame(stages::chosen(network, refined.as_ref()), e);
+        let model_relative = stages::chosen(network, refined.as_ref());
+        let relative = stages::to_sensor_frame(model_relative, e);
         health.record_prior(prior, &relative.rotation, prior_overruled);
         times.so3_ns += clock.lap();
 
@@ -395,6 +404,7 @@ impl Engine {
             t_ns,
             state,
             accumulator,
+            model_relative: Some(model_relative),
         };
         Ok((estimate, commit))
     }
@@ -412,13 +422,17 @@ impl Engine {
             t_ns,
             state: None,
             accumulator: self.accumulator,
+            model_relative: None,
         };
         (estimate, commit)
     }
 
     /// Stage 8, commit: what the successful frame changes.
     fn commit(&mut self, c: Commit) {
-        self.refiner.commit();
+        match &c.model_relative {
+            Some(relative) => self.refiner.commit_with(relative),
+            None => self.refiner.commit(),
+        }
         self.last_t_ns = Some(c.t_ns);
         self.frames = self.frames.saturating_add(1);
         if let (Some(carried), Some(state)) = (self.carried.as_mut(), c.state) {

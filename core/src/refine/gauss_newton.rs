@@ -29,7 +29,7 @@ pub struct NormalEquations {
 
 impl NormalEquations {
     /// No term yet.
-    fn empty() -> NormalEquations {
+    pub(super) fn empty() -> NormalEquations {
         NormalEquations {
             h: Matrix6::zeros(),
             g: Vector6::zeros(),
@@ -40,6 +40,39 @@ impl NormalEquations {
             matched: 0,
         }
     }
+}
+
+impl NormalEquations {
+    /// One match's term: residual `res` of the point at lever arm `q` (its range `rho`)
+    /// against the plane of normal `n`, Huber-weighted with k = `huber_k` metres, into `h`
+    /// and the other sums.
+    #[inline(always)]
+    pub(super) fn add_match(
+        &mut self,
+        h: &mut LowerSums,
+        q: &Vector3<f32>,
+        n: &Vector3<f32>,
+        res: f64,
+        huber_k: f32,
+        rho: f32,
+    ) {
+        self.matched += 1;
+        let k = f64::from(huber_k);
+        let w = if res.abs() <= k { 1.0 } else { k / res.abs() };
+        let j = jacobian(q, n);
+        h.add(w, &j);
+        self.g += j * (w * res);
+        self.weight += w;
+        self.weighted_sq += w * res * res;
+        self.range_sum += f64::from(rho);
+    }
+}
+
+/// The diagonal `S` that takes the rotation block to metres at `mean_range` (the
+/// normalization of [`normalized_hessian`]).
+fn range_scaling(mean_range: f64) -> Vector6<f64> {
+    let r = 1.0 / mean_range;
+    Vector6::new(r, r, r, 1.0, 1.0, 1.0)
 }
 
 /// The Jacobian row of a point-to-plane residual at point `q` with normal `n` under the left
@@ -61,11 +94,11 @@ fn jacobian(q: &Vector3<f32>, n: &Vector3<f32>) -> Vector6<f64> {
 /// and the symmetric eigen decomposition read that triangle only, so they see the same bits
 /// as with `ger`.
 #[derive(Copy, Clone)]
-struct LowerSums([f64; 21]);
+pub(super) struct LowerSums(pub(super) [f64; 21]);
 
 impl LowerSums {
     #[inline(always)]
-    fn add(&mut self, w: f64, j: &Vector6<f64>) {
+    pub(super) fn add(&mut self, w: f64, j: &Vector6<f64>) {
         let j: [f64; 6] = (*j).into();
         let mut sums = self.0.iter_mut();
         for (col, &jc) in j.iter().enumerate() {
@@ -79,7 +112,7 @@ impl LowerSums {
     }
 
     /// The symmetric matrix, the upper triangle mirrored from the lower.
-    fn matrix(&self) -> Matrix6<f64> {
+    pub(super) fn matrix(&self) -> Matrix6<f64> {
         let mut h = Matrix6::zeros();
         let mut sums = self.0.iter();
         for col in 0..6 {
@@ -180,17 +213,9 @@ pub fn accumulate(
             continue;
         };
         let n = target.normal(best_cell);
-        out.matched += 1;
         let n = Vector3::new(n[0], n[1], n[2]);
         let res = f64::from(n.dot(&(q - Vector3::new(m[0], m[1], m[2]))));
-        let k = f64::from(gates.huber * footprint);
-        let w = if res.abs() <= k { 1.0 } else { k / res.abs() };
-        let j = jacobian(&q, &n);
-        h.add(w, &j);
-        out.g += j * (w * res);
-        out.weight += w;
-        out.weighted_sq += w * res * res;
-        out.range_sum += f64::from(rho);
+        out.add_match(&mut h, &q, &n, res, gates.huber * footprint, rho);
     }
     out.h = h.matrix();
     out
@@ -234,14 +259,7 @@ pub fn normalized_hessian(n: &NormalEquations) -> Option<Matrix6<f64>> {
     if mean_range.is_nan() || mean_range <= 0.0 {
         return None;
     }
-    let s = Vector6::new(
-        1.0 / mean_range,
-        1.0 / mean_range,
-        1.0 / mean_range,
-        1.0,
-        1.0,
-        1.0,
-    );
+    let s = range_scaling(mean_range);
     Some(Matrix6::from_diagonal(&s) * n.h * Matrix6::from_diagonal(&s) / n.weight)
 }
 
@@ -249,6 +267,36 @@ pub fn normalized_hessian(n: &NormalEquations) -> Option<Matrix6<f64>> {
 pub fn solve(n: &NormalEquations) -> Option<Vector6<f64>> {
     let chol = nalgebra::Cholesky::new(n.h)?;
     let d = -chol.solve(&n.g);
+    d.iter().all(|v| v.is_finite()).then_some(d)
+}
+
+/// The Gauss–Newton step restricted to the directions the matches constrain (the solution
+/// remapping of Zhang, Kaess and Singh, "On degeneracy of optimization-based state
+/// estimation problems", ICRA 2016): in the normalized Hessian's eigenbasis
+/// ([`normalized_hessian`], `Hₙ = V Λ Vᵀ`), the step keeps only the components whose
+/// eigenvalue is at least `min_eigenvalue`, so that along the others the estimate stays at
+/// its seed (the network's pose, which knows what the geometry does not). `min_eigenvalue`
+/// 0 (or below): the full step, [`solve`].
+pub fn solve_remapped(n: &NormalEquations, min_eigenvalue: f32) -> Option<Vector6<f64>> {
+    if min_eigenvalue.is_nan() || min_eigenvalue <= 0.0 {
+        return solve(n);
+    }
+    let hn = normalized_hessian(n)?;
+    let s = range_scaling(n.range_sum / f64::from(n.matched));
+    // Hₙ δ' = −S g / Σw with δ = S δ'.
+    let rhs = s.component_mul(&n.g) / n.weight;
+    let eigen = nalgebra::SymmetricEigen::new(hn);
+    let mut d = Vector6::zeros();
+    for (lambda, v) in eigen
+        .eigenvalues
+        .iter()
+        .zip(eigen.eigenvectors.column_iter())
+    {
+        if *lambda >= f64::from(min_eigenvalue) {
+            d -= v * (v.dot(&rhs) / lambda);
+        }
+    }
+    let d = s.component_mul(&d);
     d.iter().all(|v| v.is_finite()).then_some(d)
 }
 

@@ -14,8 +14,14 @@
 //! * Normals come from grid neighbours; weights are Huber's ([`gauss_newton`]).
 //! * The iteration count and the subsampling stride are fixed at init: the cost per frame is
 //!   bounded and nearly constant.
-//! * Storage is the caller's (two grids: the older scan's, the target, and the newer's):
-//!   [`RefineConfig::storage_len`] floats.
+//! * Storage is the caller's (two grids: the older scan's, the target, and the newer's, then
+//!   the local map's voxels where [`BackEnd`] uses it): [`RefineConfig::storage_len`] floats.
+//! * Each step may be restricted to the directions the matches constrain
+//!   ([`RefineConfig::remap_eigenvalue`], [`gauss_newton::solve_remapped`]): along the others
+//!   the seed, the network's pose, stands (the VLP-16 profile; issue #19).
+//! * What the newer scan registers against is the older scan, the local map of earlier scans
+//!   ([`local_map`], [`scan_to_map`]) or both ([`RefineConfig::back_end`]); every profile
+//!   uses the older scan (the map's measurements are in models/MODEL_CARD.md).
 //!
 //! A refinement that cannot be trusted is not applied: the result says why and the network's
 //! pose stands ([`Refined::applied`]).
@@ -23,12 +29,17 @@
 pub mod deskew;
 pub mod gauss_newton;
 pub mod grid;
+pub mod local_map;
 pub mod observability;
+pub mod scan_to_map;
 
 use crate::error::Error;
 use crate::pose::RelativePose;
-use gauss_newton::{accumulate, apply, normalized_hessian, self_hessian, solve, Gates, Transform};
+use gauss_newton::{
+    accumulate, apply, normalized_hessian, self_hessian, solve_remapped, Gates, Transform,
+};
 use grid::{build, Planes, SensorGrid, CELL_FLOATS};
+use local_map::{LocalMap, LocalMapConfig};
 use observability::SelfHessian;
 
 /// Whether and how to refine.
@@ -46,6 +57,38 @@ pub enum Refinement {
         stride: u16,
     },
 }
+
+/// What the newer scan is registered against (issue #19, item 2).
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum BackEnd {
+    /// The older scan alone (projective association on the sensor grid).
+    FrameToFrame,
+    /// The local map alone ([`local_map`], [`scan_to_map`]), seeded by the network's pose.
+    LocalMap,
+    /// The older scan, then the local map seeded by that result.
+    Both,
+}
+
+impl BackEnd {
+    /// Whether the local map is kept and registered against.
+    pub fn uses_map(self) -> bool {
+        matches!(self, BackEnd::LocalMap | BackEnd::Both)
+    }
+}
+
+/// The local map's configuration where a profile sets none: 10 cm voxels, 2¹⁵ slots of 8
+/// points (4 MiB), evicted beyond 30 m or after 100 frames unseen, 6 iterations, every
+/// cell added.
+pub const DEFAULT_LOCAL_MAP: LocalMapConfig = LocalMapConfig {
+    voxel_m: 0.1,
+    slots: 1 << 15,
+    points_per_voxel: 8,
+    max_range_m: 30.0,
+    max_age_frames: 100,
+    iterations: 6,
+    insert_stride: 1,
+};
 
 /// The most Gauss–Newton iterations a [`Refinement::Projective`] may ask for.
 pub const MAX_ITERATIONS: u8 = 16;
@@ -83,6 +126,14 @@ pub struct RefineConfig {
     /// Deskew each newer scan before its grid is built ([`deskew`]), with the network's pose
     /// of the pair as the constant velocity over the sweep. Spinning grids only.
     pub deskew: bool,
+    /// Each Gauss–Newton step keeps only the directions whose normalized eigenvalue is at
+    /// least this ([`gauss_newton::solve_remapped`]); along the others the seed stands.
+    /// 0: the full step.
+    pub remap_eigenvalue: f32,
+    /// The older scan, the local map or both ([`BackEnd`]).
+    pub back_end: BackEnd,
+    /// The local map (read when [`BackEnd::uses_map`]).
+    pub map: LocalMapConfig,
 }
 
 impl RefineConfig {
@@ -96,6 +147,9 @@ impl RefineConfig {
             min_inlier_fraction: MIN_INLIER_FRACTION,
             min_eigenvalue: DEGENERACY_LIMIT,
             deskew: false,
+            remap_eigenvalue: 0.0,
+            back_end: BackEnd::FrameToFrame,
+            map: DEFAULT_LOCAL_MAP,
         }
     }
 
@@ -107,11 +161,24 @@ impl RefineConfig {
         }
     }
 
-    /// Floats of storage: two grids of `CELL_FLOATS` per cell (0 when off).
+    /// Floats of storage: two grids of `CELL_FLOATS` per cell, then the local map's
+    /// ([`LocalMapConfig::storage_len`]) when it is used (0 when off).
     pub fn storage_len(&self) -> usize {
         match self.mode {
             Refinement::Off => 0,
-            Refinement::Projective { .. } => 2 * self.sensor.cells() * CELL_FLOATS,
+            Refinement::Projective { .. } => self.grids_len() + self.map_len(),
+        }
+    }
+
+    fn grids_len(&self) -> usize {
+        2 * self.sensor.cells() * CELL_FLOATS
+    }
+
+    fn map_len(&self) -> usize {
+        if self.back_end.uses_map() {
+            self.map.storage_len()
+        } else {
+            0
         }
     }
 
@@ -129,7 +196,9 @@ impl RefineConfig {
                     && self.huber > 0.0
                     && (0.0..=1.0).contains(&self.min_inlier_fraction)
                     && (0.0..=1.0).contains(&self.min_eigenvalue)
-                    && (!self.deskew || self.sensor.wraps());
+                    && (!self.deskew || self.sensor.wraps())
+                    && (0.0..=1.0).contains(&self.remap_eigenvalue)
+                    && (!self.back_end.uses_map() || self.map.is_valid());
                 if ok {
                     Ok(())
                 } else {
@@ -186,28 +255,34 @@ impl Refined {
     }
 }
 
-/// The refiner: the two grids and the configuration.
+/// The refiner: the two grids, the local map and the configuration.
 pub struct Refiner<B> {
     cfg: RefineConfig,
     storage: B,
     /// Which half holds the older (target) scan; the other is the newer scan's.
     target_half: usize,
     has_target: bool,
+    /// The local map's state (its voxels are in `storage`, after the grids).
+    map: LocalMap,
 }
 
 impl<B: AsRef<[f32]> + AsMut<[f32]>> Refiner<B> {
-    /// A refiner over `storage` (at least [`RefineConfig::storage_len`] floats).
+    /// A refiner over `storage` (at least [`RefineConfig::storage_len`] floats). The map's
+    /// part of it is cleared here.
     pub fn new(cfg: RefineConfig, storage: B) -> Result<Self, Error> {
         cfg.validate()?;
         if storage.as_ref().len() < cfg.storage_len() {
             return Err(Error::BufferSize);
         }
-        Ok(Refiner {
+        let mut r = Refiner {
             cfg,
             storage,
             target_half: 0,
             has_target: false,
-        })
+            map: LocalMap::new(cfg.map),
+        };
+        r.clear_map();
+        Ok(r)
     }
 
     /// The configuration.
@@ -220,9 +295,28 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Refiner<B> {
         self.cfg.mode != Refinement::Off
     }
 
-    /// Forgets the older scan.
+    /// The local map's state (empty unless [`BackEnd::uses_map`]).
+    pub fn local_map(&self) -> &LocalMap {
+        &self.map
+    }
+
+    /// Forgets the older scan and empties the local map (one pass over its storage).
     pub fn reset(&mut self) {
         self.has_target = false;
+        self.clear_map();
+    }
+
+    fn uses_map(&self) -> bool {
+        self.enabled() && self.cfg.back_end.uses_map()
+    }
+
+    fn clear_map(&mut self) {
+        if !self.uses_map() {
+            return;
+        }
+        let (g, m) = (self.cfg.grids_len(), self.cfg.map_len());
+        let data = self.storage.as_mut().get_mut(g..g + m).unwrap_or(&mut []);
+        self.map.clear(data);
     }
 
     fn half(&self, h: usize) -> Planes<'_> {
@@ -232,6 +326,11 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Refiner<B> {
             self.storage.as_ref().get(h * n..(h + 1) * n).unwrap_or(&[]),
             cells,
         )
+    }
+
+    fn map_data(&self) -> &[f32] {
+        let (g, m) = (self.cfg.grids_len(), self.cfg.map_len());
+        self.storage.as_ref().get(g..g + m).unwrap_or(&[])
     }
 
     /// Builds the newer scan's grid from `points` (sensor frame) into the spare half; the
@@ -259,40 +358,89 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Refiner<B> {
         }
     }
 
-    /// Makes the prepared grid the target of the next frame.
+    /// Makes the prepared grid the target of the next frame. With the local map, the
+    /// prepared scan starts the map anew (its pose relative to the map's scans unknown);
+    /// [`Refiner::commit_with`] adds it at its estimated pose instead.
     pub fn commit(&mut self) {
         if self.enabled() {
             self.target_half = 1 - self.target_half;
             self.has_target = true;
+            if self.uses_map() {
+                self.clear_map();
+                self.add_target_to_map(&(
+                    nalgebra::Matrix3::identity(),
+                    nalgebra::Vector3::zeros(),
+                ));
+            }
         }
     }
 
-    /// Registers the prepared (newer, k) grid against the target (older, k−1), started from
-    /// `seed` (eq. 1: k−1 → k). Not applied (the seed returned) when a [`Fallback`] applies.
+    /// [`Refiner::commit`] of a scan whose final relative pose (eq. 1, k−1 → k, the frame
+    /// of the grid) is `relative`: with the local map, the scan is added to it at the
+    /// previous scan's pose in M composed with `relative`⁻¹, then the map is evicted.
+    pub fn commit_with(&mut self, relative: &RelativePose) {
+        if !self.uses_map() || !self.map.has_scan() {
+            self.commit();
+            return;
+        }
+        self.target_half = 1 - self.target_half;
+        self.has_target = true;
+        let pose = scan_to_map::compose(self.map.pose(), &inverse_of(relative));
+        // Re-orthonormalized, so that f32 round-off does not build up along the sequence.
+        let r = crate::so3::nearest_rotation(&pose.0).map_or(pose.0, |r| *r.matrix());
+        self.add_target_to_map(&(r, pose.1));
+    }
+
+    fn add_target_to_map(&mut self, pose: &Transform) {
+        let cells = self.cfg.sensor.cells();
+        let n = cells * CELL_FLOATS;
+        let (g, m) = (self.cfg.grids_len(), self.cfg.map_len());
+        let storage = self.storage.as_mut();
+        let (grids, rest) = storage.split_at_mut(g.min(storage.len()));
+        let grid = Planes::new(
+            grids
+                .get(self.target_half * n..(self.target_half + 1) * n)
+                .unwrap_or(&[]),
+            cells,
+        );
+        let data = rest.get_mut(..m).unwrap_or(&mut []);
+        self.map.add_scan(data, &grid, cells, pose);
+    }
+
+    /// Registers the prepared (newer, k) scan, started from `seed` (eq. 1: k−1 → k), as the
+    /// configuration's [`BackEnd`] says: against the target (older, k−1) grid, the local
+    /// map, or the target then the map (seeded by the pair's result where it was applied).
+    /// Not applied (the seed returned) when a [`Fallback`] applies; with both, the map's
+    /// result where it was applied, else the pair's.
     pub fn refine(&self, seed: &RelativePose) -> Refined {
-        let not_applied =
-            |fallback, inlier_fraction, min_eigenvalue, residual_m, self_hessian| Refined {
-                relative: *seed,
-                fallback: Some(fallback),
-                residual_m,
-                inlier_fraction,
-                min_eigenvalue,
-                self_hessian,
-            };
+        match self.cfg.back_end {
+            BackEnd::FrameToFrame => self.refine_pair(seed),
+            BackEnd::LocalMap => self.refine_map(seed),
+            BackEnd::Both => {
+                let pair = self.refine_pair(seed);
+                let seed = if pair.applied() { pair.relative } else { *seed };
+                let map = self.refine_map(&seed);
+                if map.applied() || !pair.applied() {
+                    map
+                } else {
+                    pair
+                }
+            }
+        }
+    }
+
+    /// The registration against the older scan.
+    fn refine_pair(&self, seed: &RelativePose) -> Refined {
         let Refinement::Projective { iterations, stride } = self.cfg.mode else {
-            return not_applied(Fallback::NoTarget, 0.0, 0.0, 0.0, None);
+            return not_applied(seed, Fallback::NoTarget, 0.0, 0.0, 0.0, None);
         };
         if !self.has_target {
-            return not_applied(Fallback::NoTarget, 0.0, 0.0, 0.0, None);
+            return not_applied(seed, Fallback::NoTarget, 0.0, 0.0, 0.0, None);
         }
         let (target, source) = (self.half(self.target_half), self.half(1 - self.target_half));
-        let gates = Gates {
-            max_distance: self.cfg.max_distance,
-            huber: self.cfg.huber,
-        };
+        let gates = self.gates();
         // A = seed⁻¹: frame k → frame k−1.
-        let r_t = seed.rotation.matrix().transpose();
-        let mut a: Transform = (r_t, -(r_t * seed.translation));
+        let mut a = inverse_of(seed);
         let mut last = None;
         let mut solved = true;
         for it in 0..iterations {
@@ -306,7 +454,7 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Refiner<B> {
                 &gates,
                 search,
             );
-            let step = solve(&n);
+            let step = solve_remapped(&n, self.cfg.remap_eigenvalue);
             last = Some(n);
             match step {
                 Some(d) => a = apply(&a, &d),
@@ -317,8 +465,88 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Refiner<B> {
             }
         }
         let Some(n) = last else {
-            return not_applied(Fallback::NoTarget, 0.0, 0.0, 0.0, None);
+            return not_applied(seed, Fallback::NoTarget, 0.0, 0.0, 0.0, None);
         };
+        // Degeneracy is a property of the terrain, not of the seed: judged on the newer
+        // scan's own Hessian (what the registration has once aligned).
+        let own = self_hessian(&self.cfg.sensor, &source, usize::from(stride));
+        let self_hessian = normalized_hessian(&own).map(|h| {
+            let mean_range_m = (own.range_sum / f64::from(own.matched)) as f32;
+            SelfHessian::new(h, own.matched, mean_range_m)
+        });
+        self.judged(seed, &n, solved, &a, self_hessian)
+    }
+
+    /// The registration against the local map: the seed composed onto the previous scan's
+    /// pose in M, [`LocalMapConfig::iterations`] Gauss–Newton steps, the result taken back
+    /// to the pair (eq. 1). Its Hessian, at the last iteration, is the one the integrity
+    /// figures read: what the map constrains.
+    fn refine_map(&self, seed: &RelativePose) -> Refined {
+        let Refinement::Projective { stride, .. } = self.cfg.mode else {
+            return not_applied(seed, Fallback::NoTarget, 0.0, 0.0, 0.0, None);
+        };
+        if !self.uses_map() || !self.map.has_scan() {
+            return not_applied(seed, Fallback::NoTarget, 0.0, 0.0, 0.0, None);
+        }
+        let source = self.half(1 - self.target_half);
+        let data = self.map_data();
+        let gates = self.gates();
+        let step = self.cfg.sensor.angular_step();
+        let previous = *self.map.pose();
+        let mut pose = scan_to_map::compose(&previous, &inverse_of(seed));
+        let mut last = None;
+        let mut solved = true;
+        for it in 0..self.cfg.map.iterations {
+            let n = scan_to_map::accumulate(
+                &self.map,
+                data,
+                &source,
+                self.cfg.sensor.cells(),
+                &pose,
+                usize::from(stride),
+                &gates,
+                step,
+                it < SEARCH_ITERATIONS,
+            );
+            let d = solve_remapped(&n, self.cfg.remap_eigenvalue);
+            last = Some(n);
+            match d {
+                Some(d) => pose = scan_to_map::apply_about_sensor(&pose, &d),
+                None => {
+                    solved = false;
+                    break;
+                }
+            }
+        }
+        let Some(n) = last else {
+            return not_applied(seed, Fallback::NoTarget, 0.0, 0.0, 0.0, None);
+        };
+        let hessian = normalized_hessian(&n).map(|h| {
+            let mean_range_m = (n.range_sum / f64::from(n.matched)) as f32;
+            SelfHessian::new(h, n.matched, mean_range_m)
+        });
+        let a = scan_to_map::between(&previous, &pose);
+        self.judged(seed, &n, solved, &a, hessian)
+    }
+
+    fn gates(&self) -> Gates {
+        Gates {
+            max_distance: self.cfg.max_distance,
+            huber: self.cfg.huber,
+        }
+    }
+
+    /// The integrity tests of a registration whose last pass is `n` and whose estimate is
+    /// `a` (frame k → frame k−1), with the Hessian that judges degeneracy: the refined pose,
+    /// or the seed and why not.
+    fn judged(
+        &self,
+        seed: &RelativePose,
+        n: &gauss_newton::NormalEquations,
+        solved: bool,
+        a: &Transform,
+        self_hessian: Option<SelfHessian>,
+    ) -> Refined {
         let inliers = if n.sources > 0 {
             n.matched as f32 / n.sources as f32
         } else {
@@ -329,33 +557,27 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Refiner<B> {
         } else {
             0.0
         };
-        // Degeneracy is a property of the terrain, not of the seed: judged on the newer
-        // scan's own Hessian (what the registration has once aligned).
-        let own = self_hessian(&self.cfg.sensor, &source, usize::from(stride));
-        let self_hessian = normalized_hessian(&own).map(|h| {
-            let mean_range_m = (own.range_sum / f64::from(own.matched)) as f32;
-            SelfHessian::new(h, own.matched, mean_range_m)
-        });
         let eig = self_hessian.map_or(0.0, |h| h.min_eigenvalue() as f32);
+        let fail = |f| not_applied(seed, f, inliers, eig, residual, self_hessian);
         if n.sources == 0 {
-            return not_applied(Fallback::NoPoints, inliers, eig, residual, self_hessian);
+            return fail(Fallback::NoPoints);
         }
         if eig.is_nan() || eig < self.cfg.min_eigenvalue {
-            return not_applied(Fallback::Degenerate, inliers, eig, residual, self_hessian);
+            return fail(Fallback::Degenerate);
         }
         if inliers < self.cfg.min_inlier_fraction {
-            return not_applied(Fallback::FewInliers, inliers, eig, residual, self_hessian);
+            return fail(Fallback::FewInliers);
         }
         if !solved {
-            return not_applied(Fallback::Singular, inliers, eig, residual, self_hessian);
+            return fail(Fallback::Singular);
         }
         // Back to eq. 1 (k−1 → k), the rotation re-orthonormalized after the f32 updates.
         let Ok(r) = crate::so3::nearest_rotation(&a.0.transpose()) else {
-            return not_applied(Fallback::Singular, inliers, eig, residual, self_hessian);
+            return fail(Fallback::Singular);
         };
         let t = -(r * a.1);
         if !(t.iter().all(|v| v.is_finite()) && residual.is_finite()) {
-            return not_applied(Fallback::Singular, inliers, eig, residual, self_hessian);
+            return fail(Fallback::Singular);
         }
         Refined {
             relative: RelativePose {
@@ -368,6 +590,31 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Refiner<B> {
             min_eigenvalue: eig,
             self_hessian,
         }
+    }
+}
+
+/// `seed⁻¹` as a [`Transform`]: frame k → frame k−1.
+fn inverse_of(seed: &RelativePose) -> Transform {
+    let r_t = seed.rotation.matrix().transpose();
+    (r_t, -(r_t * seed.translation))
+}
+
+/// The seed, unrefined, with the figures of the attempt.
+fn not_applied(
+    seed: &RelativePose,
+    fallback: Fallback,
+    inlier_fraction: f32,
+    min_eigenvalue: f32,
+    residual_m: f32,
+    self_hessian: Option<SelfHessian>,
+) -> Refined {
+    Refined {
+        relative: *seed,
+        fallback: Some(fallback),
+        residual_m,
+        inlier_fraction,
+        min_eigenvalue,
+        self_hessian,
     }
 }
 

@@ -3,7 +3,7 @@
 
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
-use lidarpose_core::refine::{RefineConfig, Refinement};
+use lidarpose_core::refine::{BackEnd, RefineConfig, Refinement};
 use lidarpose_std::sim::dataset::Split;
 use lidarpose_std::sim::Scenario;
 use lidarpose_verify::run::{shipped_rows, RowKind, RowSpec};
@@ -45,6 +45,43 @@ pub struct RefineArgs {
     /// network only).
     #[arg(long)]
     refine_deskew: Option<bool>,
+    /// Gauss–Newton steps keep only directions of normalized eigenvalue at least this.
+    #[arg(long)]
+    refine_remap: Option<f32>,
+    /// What the newer scan registers against: `pair`, `map` or `both` (issue #19).
+    #[arg(long, value_parser = parse_back_end)]
+    refine_back_end: Option<BackEnd>,
+    /// The local map's voxel side, metres.
+    #[arg(long)]
+    map_voxel: Option<f32>,
+    /// The local map's table slots (a power of two).
+    #[arg(long)]
+    map_slots: Option<u32>,
+    /// Points per voxel of the local map.
+    #[arg(long)]
+    map_points: Option<u8>,
+    /// Frames unseen after which a voxel of the local map is evicted.
+    #[arg(long)]
+    map_age: Option<u32>,
+    /// Range from the sensor beyond which a voxel is evicted, metres.
+    #[arg(long)]
+    map_range: Option<f32>,
+    /// Gauss–Newton iterations against the local map.
+    #[arg(long)]
+    map_iterations: Option<u8>,
+    /// Every n-th grid cell is added to the local map.
+    #[arg(long)]
+    map_insert_stride: Option<u16>,
+}
+
+/// `pair`, `map` or `both`.
+fn parse_back_end(s: &str) -> Result<BackEnd, String> {
+    match s {
+        "pair" => Ok(BackEnd::FrameToFrame),
+        "map" => Ok(BackEnd::LocalMap),
+        "both" => Ok(BackEnd::Both),
+        other => Err(format!("{other} is not pair, map or both")),
+    }
 }
 
 impl RefineArgs {
@@ -56,6 +93,16 @@ impl RefineArgs {
         }
         r.huber = self.refine_huber.unwrap_or(r.huber);
         r.max_distance = self.refine_max_distance.unwrap_or(r.max_distance);
+        r.back_end = self.refine_back_end.unwrap_or(r.back_end);
+        r.remap_eigenvalue = self.refine_remap.unwrap_or(r.remap_eigenvalue);
+        let m = &mut r.map;
+        m.voxel_m = self.map_voxel.unwrap_or(m.voxel_m);
+        m.slots = self.map_slots.unwrap_or(m.slots);
+        m.points_per_voxel = self.map_points.unwrap_or(m.points_per_voxel);
+        m.max_age_frames = self.map_age.unwrap_or(m.max_age_frames);
+        m.max_range_m = self.map_range.unwrap_or(m.max_range_m);
+        m.iterations = self.map_iterations.unwrap_or(m.iterations);
+        m.insert_stride = self.map_insert_stride.unwrap_or(m.insert_stride);
         r
     }
 

@@ -1,7 +1,7 @@
 //! `lidarpose-verify campaign`: a Monte Carlo of descents on terrains no dataset used.
 
 use crate::args::{progress_bar, RefineArgs};
-use crate::{setup, write_json, Failure};
+use crate::{setup, Failure};
 use clap::Args;
 use lidarpose_std::sim::Scenario;
 use lidarpose_verify::report;
@@ -42,11 +42,10 @@ pub fn run(models: &Path, args: CampaignArgs) -> Result<(), Failure> {
     })
     .map_err(setup)?;
     progress.finish_and_clear();
-    let md = report::campaign_markdown(&c);
-    println!("{md}");
-    let stem = out.join(format!("campaign_{}_{seed}", sc.name()));
-    report::write_text(&stem.with_extension("md"), &md).map_err(setup)?;
-    write_json(&stem.with_extension("json"), &c)?;
+    println!("{}", report::campaign_markdown(&c));
+    for path in report::write_campaign(&c, &out).map_err(setup)? {
+        println!("wrote {}", path.display());
+    }
     if c.requirements.iter().all(|r| r.pass) {
         Ok(())
     } else {
