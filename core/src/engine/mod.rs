@@ -91,6 +91,14 @@ fn read_model(path: &Path) -> Result<Vec<u8>, InitError> {
     })
 }
 
+/// The file at `path` checked against `expected` and decoded; its bytes are freed on return.
+fn read_and_decode(
+    path: &Path,
+    expected: Option<[u8; 32]>,
+) -> Result<([u8; 32], model::ModelProto), InitError> {
+    model::digest_and_decode(&read_model(path)?, expected)
+}
+
 impl Drop for Engine {
     /// Gives the arena back whole: see [`budget::release_thread_cache`]. Only when the
     /// arena holds blocks (after frames), so an engine fresh from init drops at no cost.
@@ -120,14 +128,18 @@ impl Engine {
     /// inferences (see [`Engine::assemble`]).
     pub fn new(bytes: &[u8], cfg: EngineConfig) -> Result<Engine, InitError> {
         cfg.validate()?;
-        Engine::with_valid_config(bytes, cfg)
+        let (digest, proto) = model::digest_and_decode(bytes, cfg.expected_sha256)?;
+        Engine::with_valid_config(digest, proto, cfg)
     }
 
     /// [`Engine::new`] once `cfg` has passed [`EngineConfig::validate`]. An arena too small
     /// for the warm-up is refused with the size that would do ([`budget::needed`]).
-    fn with_valid_config(bytes: &[u8], cfg: EngineConfig) -> Result<Engine, InitError> {
-        let digest = model::checked_digest(bytes, cfg.expected_sha256)?;
-        let loaded = model::load(bytes, &cfg.projection)?;
+    fn with_valid_config(
+        digest: [u8; 32],
+        proto: model::ModelProto,
+        cfg: EngineConfig,
+    ) -> Result<Engine, InitError> {
+        let loaded = model::load(proto, &cfg.projection)?;
         match Engine::assemble(&loaded, digest, cfg) {
             Err(e) if e.code == Error::ArenaExhausted => {
                 let needed = budget::needed(&loaded, digest, cfg)?;
@@ -228,7 +240,9 @@ impl Engine {
     /// is read, so a refusal names the field whatever the file.
     pub fn from_path(path: impl AsRef<Path>, cfg: EngineConfig) -> Result<Engine, InitError> {
         cfg.validate()?;
-        Engine::with_valid_config(&read_model(path.as_ref())?, cfg)
+        // The file's bytes are dropped once decoded, before the graph is built.
+        let (digest, proto) = read_and_decode(path.as_ref(), cfg.expected_sha256)?;
+        Engine::with_valid_config(digest, proto, cfg)
     }
 
     /// What the model is.
@@ -257,7 +271,8 @@ impl Engine {
     /// proven by an engine with that arena. See [`budget::needed`].
     pub fn arena_bytes_needed(bytes: &[u8], cfg: EngineConfig) -> Result<usize, InitError> {
         cfg.validate()?;
-        Engine::arena_bytes_needed_valid(bytes, cfg)
+        let (digest, proto) = model::digest_and_decode(bytes, cfg.expected_sha256)?;
+        Engine::arena_bytes_needed_valid(digest, proto, cfg)
     }
 
     /// [`Engine::arena_bytes_needed`] for the file at `path`; the configuration is checked
@@ -267,12 +282,16 @@ impl Engine {
         cfg: EngineConfig,
     ) -> Result<usize, InitError> {
         cfg.validate()?;
-        Engine::arena_bytes_needed_valid(&read_model(path.as_ref())?, cfg)
+        let (digest, proto) = read_and_decode(path.as_ref(), cfg.expected_sha256)?;
+        Engine::arena_bytes_needed_valid(digest, proto, cfg)
     }
 
-    fn arena_bytes_needed_valid(bytes: &[u8], cfg: EngineConfig) -> Result<usize, InitError> {
-        let digest = model::checked_digest(bytes, cfg.expected_sha256)?;
-        let loaded = model::load(bytes, &cfg.projection)?;
+    fn arena_bytes_needed_valid(
+        digest: [u8; 32],
+        proto: model::ModelProto,
+        cfg: EngineConfig,
+    ) -> Result<usize, InitError> {
+        let loaded = model::load(proto, &cfg.projection)?;
         budget::needed(&loaded, digest, cfg)
     }
 

@@ -6,6 +6,7 @@ use std::format;
 use std::string::{String, ToString};
 use std::vec::Vec;
 
+pub(crate) use tract_onnx::pb::ModelProto;
 use tract_onnx::prelude::*;
 use tract_onnx::tract_hir::infer::Factoid;
 use tract_onnx::tract_hir::internal::DimLike;
@@ -65,13 +66,25 @@ fn mismatch(detail: impl Into<String>) -> InitError {
     InitError::new(Error::ModelMismatch, detail)
 }
 
-/// Parses, validates and optimizes `bytes` for `projection`.
-pub(crate) fn load(bytes: &[u8], projection: &ProjectionConfig) -> Result<LoadedModel, InitError> {
-    let onnx = tract_onnx::onnx();
-    let mut reader = bytes;
-    let model = onnx
-        .model_for_read(&mut reader)
+/// The model file's protobuf, decoded straight from `bytes`. (tract's `model_for_read`
+/// copies the whole file into a buffer of its own first, one model's size more at the peak
+/// of init; issue #18.) The caller may drop `bytes` once this returns.
+pub(crate) fn decode(bytes: &[u8]) -> Result<ModelProto, InitError> {
+    use prost::Message as _;
+    ModelProto::decode(bytes).map_err(|e| unreadable(format!("not a readable ONNX model: {e}")))
+}
+
+/// Parses, validates and optimizes the decoded model for `projection`. The protobuf is
+/// dropped as soon as tract's graph holds its weights, before the graph is typed and
+/// optimized (the optimizer's packed weights are the other copy at that peak).
+pub(crate) fn load(
+    proto: ModelProto,
+    projection: &ProjectionConfig,
+) -> Result<LoadedModel, InitError> {
+    let model = tract_onnx::onnx()
+        .model_for_proto_model(&proto)
         .map_err(|e| unreadable(format!("not a readable ONNX model: {e}")))?;
+    drop(proto);
     // metadata_props, as tract names them: onnx.metadata_props.<key>.
     let props: std::collections::BTreeMap<String, String> = model
         .properties
@@ -377,10 +390,16 @@ fn keep_generic_kernels() {
 
 /// The SHA-256 of the model `bytes`, refused (`ModelDigestMismatch`, both digests named)
 /// when an `expected` one differs.
-pub(super) fn checked_digest(
+/// The SHA-256 of `bytes`, checked against `expected`, and the protobuf decoded from them.
+pub(super) fn digest_and_decode(
     bytes: &[u8],
     expected: Option<[u8; 32]>,
-) -> Result<[u8; 32], InitError> {
+) -> Result<([u8; 32], ModelProto), InitError> {
+    let digest = checked_digest(bytes, expected)?;
+    Ok((digest, decode(bytes)?))
+}
+
+fn checked_digest(bytes: &[u8], expected: Option<[u8; 32]>) -> Result<[u8; 32], InitError> {
     let digest: [u8; 32] = Sha256::digest(bytes).into();
     match expected {
         Some(want) if want != digest => Err(InitError::new(
