@@ -5,7 +5,8 @@
 //! `r = n · (A p − m)`, Huber-weighted. With the left perturbation `A ← exp(δ) A`,
 //! `δ = (ω, v)`, the Jacobian row is `[(A p × n)ᵀ, nᵀ]`.
 
-use super::grid::{Planes, SensorGrid};
+use super::grid::{pinhole_cell, Planes, SensorGrid};
+use super::spinning_cell;
 use nalgebra::{Matrix6, Vector3, Vector6};
 
 /// The Gauss–Newton normal equations of one pass (`H δ = −g`): their sums, not surface normals.
@@ -157,68 +158,125 @@ pub fn accumulate(
     gates: &Gates,
     search: bool,
 ) -> NormalEquations {
-    let (rows, cols) = sensor.dims();
-    let step = sensor.angular_step();
-    let wraps = sensor.wraps();
-    let mut out = NormalEquations::empty();
-    let mut h = LowerSums([0.0; 21]);
-    let (r_a, t_a) = a;
-    for i in (0..rows * cols).step_by(stride.max(1)) {
-        let Some(p) = source.point(i) else {
-            continue;
-        };
-        out.sources += 1;
-        let q = r_a * Vector3::new(p[0], p[1], p[2]) + t_a;
-        let Some((r, c)) = sensor.cell([q.x, q.y, q.z]) else {
-            continue;
-        };
-        let rho = q.norm();
-        let footprint = rho * step;
-        let gate2 = (gates.max_distance * footprint) * (gates.max_distance * footprint);
-        let mut best: Option<(f32, [f32; 3], usize)> = None;
-        // The cell and its eight neighbours (wrapping on a spinning sensor, clamped on a
-        // pinhole), or the cell alone once the search has settled.
-        let (r0, r1) = if search {
-            (r.saturating_sub(1), (r + 1).min(rows - 1))
-        } else {
-            (r, r)
-        };
-        let window: [usize; 3] = if wraps {
-            [(c + cols - 1) % cols, c, (c + 1) % cols]
-        } else {
-            [c.saturating_sub(1), c, (c + 1).min(cols - 1)]
-        };
-        let window = match (search, wraps) {
-            (false, _) => window.get(1..2).unwrap_or(&[]),
-            (true, true) => &window[..],
-            // Clamped at an edge: the repeated column is left out.
-            (true, false) => window
-                .get(usize::from(c == 0)..3 - usize::from(c + 1 == cols))
-                .unwrap_or(&[]),
-        };
-        for rr in r0..=r1 {
-            let row = rr * cols;
-            for &cc in window {
-                let Some(m) = target.point_with_normal(row + cc) else {
-                    continue;
+    // One loop per sensor kind and search mode, so that neither the grid's formula nor the
+    // window is decided inside it (the same arithmetic in the same order as one loop).
+    let pass = Pass {
+        sensor,
+        source,
+        target,
+        a,
+        stride,
+        gates,
+    };
+    let dims = sensor.dims();
+    match (*sensor, search) {
+        (SensorGrid::Pinhole { focal, .. }, true) => {
+            pass.run::<true, false>(|q| pinhole_cell(focal, dims, q))
+        }
+        (SensorGrid::Pinhole { focal, .. }, false) => {
+            pass.run::<false, false>(|q| pinhole_cell(focal, dims, q))
+        }
+        (
+            SensorGrid::Spinning {
+                first_elevation_deg: e0,
+                elevation_step_deg: de,
+                ..
+            },
+            search,
+        ) => {
+            let cell = |q| spinning_cell::cell(q, dims.0, dims.1, e0, de);
+            if search {
+                pass.run::<true, true>(cell)
+            } else {
+                pass.run::<false, true>(cell)
+            }
+        }
+    }
+}
+
+/// The inputs of one [`accumulate`] pass.
+struct Pass<'s, 'g> {
+    sensor: &'s SensorGrid,
+    source: &'s Planes<'g>,
+    target: &'s Planes<'g>,
+    a: &'s Transform,
+    stride: usize,
+    gates: &'s Gates,
+}
+
+impl Pass<'_, '_> {
+    /// The pass with the 3 × 3 search (`SEARCH`) or the cell alone, on a grid whose columns
+    /// wrap (`WRAPS`, spinning) or are clamped (pinhole), `cell` its formula.
+    #[inline(always)]
+    fn run<const SEARCH: bool, const WRAPS: bool>(
+        &self,
+        cell: impl Fn([f32; 3]) -> Option<(usize, usize)>,
+    ) -> NormalEquations {
+        let (rows, cols) = self.sensor.dims();
+        let step = self.sensor.angular_step();
+        let gates = self.gates;
+        let mut out = NormalEquations::empty();
+        let mut h = LowerSums([0.0; 21]);
+        let (r_a, t_a) = self.a;
+        for i in (0..rows * cols).step_by(self.stride.max(1)) {
+            let Some(p) = self.source.point(i) else {
+                continue;
+            };
+            out.sources += 1;
+            let q = r_a * Vector3::new(p[0], p[1], p[2]) + t_a;
+            let Some((r, c)) = cell([q.x, q.y, q.z]) else {
+                continue;
+            };
+            let rho = q.norm();
+            let footprint = rho * step;
+            let gate2 = (gates.max_distance * footprint) * (gates.max_distance * footprint);
+            let mut best: Option<(f32, [f32; 3], usize)> = None;
+            let mut consider = |i: usize| {
+                let Some(m) = self.target.point_with_normal(i) else {
+                    return;
                 };
                 let (dx, dy, dz) = (q.x - m[0], q.y - m[1], q.z - m[2]);
                 let d = dx * dx + dy * dy + dz * dz;
                 if d <= gate2 && best.is_none_or(|b| d < b.0) {
-                    best = Some((d, m, row + cc));
+                    best = Some((d, m, i));
                 }
+            };
+            if SEARCH {
+                // The cell and its eight neighbours, row by row (wrapping on a spinning
+                // sensor; clamped on a pinhole, where a repeated column is left out).
+                let (r0, r1) = (r.saturating_sub(1), (r + 1).min(rows - 1));
+                let window: [usize; 3] = if WRAPS {
+                    [(c + cols - 1) % cols, c, (c + 1) % cols]
+                } else {
+                    [c.saturating_sub(1), c, (c + 1).min(cols - 1)]
+                };
+                let window = if WRAPS {
+                    &window[..]
+                } else {
+                    window
+                        .get(usize::from(c == 0)..3 - usize::from(c + 1 == cols))
+                        .unwrap_or(&[])
+                };
+                for rr in r0..=r1 {
+                    let row = rr * cols;
+                    for &cc in window {
+                        consider(row + cc);
+                    }
+                }
+            } else {
+                consider(r * cols + c);
             }
+            let Some((_, m, best_cell)) = best else {
+                continue;
+            };
+            let n = self.target.normal(best_cell);
+            let n = Vector3::new(n[0], n[1], n[2]);
+            let res = f64::from(n.dot(&(q - Vector3::new(m[0], m[1], m[2]))));
+            out.add_match(&mut h, &q, &n, res, gates.huber * footprint, rho);
         }
-        let Some((_, m, best_cell)) = best else {
-            continue;
-        };
-        let n = target.normal(best_cell);
-        let n = Vector3::new(n[0], n[1], n[2]);
-        let res = f64::from(n.dot(&(q - Vector3::new(m[0], m[1], m[2]))));
-        out.add_match(&mut h, &q, &n, res, gates.huber * footprint, rho);
+        out.h = h.matrix();
+        out
     }
-    out.h = h.matrix();
-    out
 }
 
 /// The Gauss–Newton normal equations of `source` registered against itself at the identity

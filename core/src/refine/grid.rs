@@ -7,9 +7,10 @@
 //!   `((u + ½ − W/2)/f_x, (v + ½ − H/2)/f_y, 1)`.
 //! * Spinning LiDAR (VLP-16), Velodyne's frame (x at azimuth 0, z along the spin axis): ring
 //!   `round((e − e_0)/Δe)` of the elevation `e = atan2(z, √(x² + y²))`, column
-//!   `round(a/Δa) mod columns` of the azimuth `a = atan2(y, x)`; columns wrap around.
+//!   `round(a/Δa) mod columns` of the azimuth `a = atan2(y, x)`; columns wrap around
+//!   (computed without `atan2f` where the bins are clear: [`super::spinning_cell`]).
 
-use libm::{atan2f, roundf, sqrtf};
+use libm::sqrtf;
 
 /// Floats per cell: the point (x, y, z) and its unit normal (nx, ny, nz); NaN x: empty.
 /// They are stored as planes ([`Planes`]), not interleaved.
@@ -93,50 +94,37 @@ impl SensorGrid {
     /// The (row, column) of a point in the sensor frame, if it falls on the grid.
     #[inline]
     pub fn cell(&self, p: [f32; 3]) -> Option<(usize, usize)> {
-        let [x, y, z] = p;
         let (rows, cols) = self.dims();
-        let (r, c) = match *self {
-            SensorGrid::Pinhole { focal, .. } => {
-                if z.is_nan() || z <= 0.0 {
-                    return None;
-                }
-                // ⌊t⌋ ∈ [0, n) exactly when t ∈ [0, n), and then ⌊t⌋ is t truncated: no
-                // floor call (NaN fails the comparisons). Through i32, whose conversion is
-                // cheaper than usize's; the value is in range.
-                let u = focal[0] * x / z + 0.5 * cols as f32;
-                let v = focal[1] * y / z + 0.5 * rows as f32;
-                return (u >= 0.0 && u < cols as f32 && v >= 0.0 && v < rows as f32)
-                    .then_some((v as i32 as usize, u as i32 as usize));
-            }
+        match *self {
+            SensorGrid::Pinhole { focal, .. } => pinhole_cell(focal, (rows, cols), p),
             SensorGrid::Spinning {
                 first_elevation_deg,
                 elevation_step_deg,
                 ..
-            } => {
-                let e = atan2f(z, sqrtf(x * x + y * y)).to_degrees();
-                let ring = roundf((e - first_elevation_deg) / elevation_step_deg);
-                let a = atan2f(y, x);
-                let a = if a < 0.0 {
-                    a + core::f32::consts::TAU
-                } else {
-                    a
-                };
-                let col = roundf(a / core::f32::consts::TAU * cols as f32);
-                let col = if col >= cols as f32 {
-                    col - cols as f32
-                } else {
-                    col
-                };
-                (ring, col)
-            }
-        };
-        // NaN and out-of-range coordinates fail these comparisons.
-        if r >= 0.0 && r < rows as f32 && c >= 0.0 && c < cols as f32 {
-            Some((r as i32 as usize, c as i32 as usize))
-        } else {
-            None
+            } => super::spinning_cell::cell(p, rows, cols, first_elevation_deg, elevation_step_deg),
         }
     }
+}
+
+/// The pinhole cell `(⌊f_y y/z + H/2⌋, ⌊f_x x/z + W/2⌋)` of `p` on a grid of
+/// `(rows, cols)`, if it falls on the grid.
+#[inline(always)]
+pub(super) fn pinhole_cell(
+    focal: [f32; 2],
+    (rows, cols): (usize, usize),
+    p: [f32; 3],
+) -> Option<(usize, usize)> {
+    let [x, y, z] = p;
+    if z.is_nan() || z <= 0.0 {
+        return None;
+    }
+    // ⌊t⌋ ∈ [0, n) exactly when t ∈ [0, n), and then ⌊t⌋ is t truncated: no floor call
+    // (NaN fails the comparisons). Through i32, whose conversion is cheaper than usize's;
+    // the value is in range.
+    let u = focal[0] * x / z + 0.5 * cols as f32;
+    let v = focal[1] * y / z + 0.5 * rows as f32;
+    (u >= 0.0 && u < cols as f32 && v >= 0.0 && v < rows as f32)
+        .then_some((v as i32 as usize, u as i32 as usize))
 }
 
 /// One grid's storage (`cells · CELL_FLOATS` floats) read as six planes of `cells` floats

@@ -32,6 +32,7 @@ pub mod grid;
 pub mod local_map;
 pub mod observability;
 pub mod scan_to_map;
+mod spinning_cell;
 
 use crate::error::Error;
 use crate::pose::RelativePose;
