@@ -228,10 +228,15 @@ impl Sensor {
     /// The shipped refinement: Gauss–Newton iterations and the stride over the grid cells.
     /// The flash's (4, 6) matched (6, 6) on the lunar validation split in issue #18, but with
     /// a rotation prior 1° off it let a wrong prior-seeded fit win on one frame of 12
-    /// (4.6 m; `verification/tests/refinement.rs`), so (6, 6) stays.
+    /// (4.6 m; `verification/tests/refinement.rs`), so (6, 6) stays. The drone takes (4, 6)
+    /// (issue #18, third session): with its solution remapping, 4 iterations tied with 6 on
+    /// its validation split (10.43 / 9.05 % against 10.45 / 9.09 % mean / median T_error) and
+    /// on the 40-descent selection campaign (9.55 / 9.19 against 9.53 / 9.15), at two
+    /// settled passes fewer (models/MODEL_CARD.md, "Speed and footprint").
     pub const fn refine_iterations_stride(self) -> (u8, u16) {
         match self {
-            Sensor::FlashLunar | Sensor::Vlp16Drone => (6, 6),
+            Sensor::FlashLunar => (6, 6),
+            Sensor::Vlp16Drone => (4, 6),
             Sensor::Hdl32e => (16, 2),
         }
     }

@@ -239,7 +239,7 @@ static void check_new_failures(const char *mismatched, const char *dir) {
           "HDL-32E defaults: sensor %u, iterations %u, stride %u", cfg.sensor,
           cfg.refine_iterations, cfg.refine_stride);
     CHECK_STATUS(lidarpose_config_default(LIDARPOSE_SENSOR_VLP16_DRONE, &cfg), LIDARPOSE_STATUS_OK);
-    CHECK(cfg.refine_iterations == 6 && cfg.refine_stride == 6, "VLP-16 refinement defaults");
+    CHECK(cfg.refine_iterations == 4 && cfg.refine_stride == 6, "VLP-16 refinement defaults");
     CHECK_STATUS(lidarpose_config_default(LIDARPOSE_SENSOR_FLASH_LUNAR, &cfg), LIDARPOSE_STATUS_OK);
     CHECK_STATUS(lidarpose_new(NULL, &cfg, &lp), LIDARPOSE_STATUS_NULL_POINTER);
     CHECK_STATUS(lidarpose_new(mismatched, NULL, &lp), LIDARPOSE_STATUS_NULL_POINTER);

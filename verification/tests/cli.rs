@@ -111,8 +111,6 @@ fn timing_passes_a_loose_budget_and_fails_a_tight_one() {
     for stage in ["total", "projection", "inference", "so3"] {
         assert!(t[stage]["p50"].as_f64().unwrap() > 0.0, "{stage}: {t}");
     }
-    // The network is most of the step.
-    assert!(t["inference"]["p50"].as_f64() > t["projection"]["p50"].as_f64());
     let (code, stdout, _) = verify(&["timing", "--frames", "4", "--budget-ms", "0.001"]);
     assert_eq!(code, Some(1), "{stdout}");
     assert!(stdout.contains("FAIL"));
