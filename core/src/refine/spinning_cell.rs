@@ -159,10 +159,7 @@ mod tests {
     const GRIDS: [(usize, usize, f32, f32); 2] =
         [(16, 1800, -15.0, 2.0), (32, 2048, -30.67, 1.333)];
 
-    fn both(
-        p: [f32; 3],
-        g: (usize, usize, f32, f32),
-    ) -> [Option<(usize, usize)>; 2] {
+    fn both(p: [f32; 3], g: (usize, usize, f32, f32)) -> [Option<(usize, usize)>; 2] {
         [cell(p, g.0, g.1, g.2, g.3), exact(p, g.0, g.1, g.2, g.3)]
     }
 
