@@ -4,8 +4,9 @@
 //! The result is always the exact path's ([`exact`], the formula of [`super::grid`]): a
 //! cheap arctangent with a proven error bound gives the bin coordinate, and where that
 //! coordinate lies within a margin of a rounding boundary (a half-integer), so that the bound
-//! cannot decide the bin, the exact path decides it. The margins are hundreds of times the
-//! worst error of both paths, and about 1 % of the points fall back.
+//! cannot decide the bin, the exact path decides it. The margins are over ten times the worst
+//! error of both paths together (the column's f32 round-off near 1,800 columns dominates;
+//! hundreds of times for the ring), and at most a few per cent of the points fall back.
 
 use core::f32::consts::{FRAC_PI_2, PI, TAU};
 use libm::{atan2f, roundf, sqrtf};
