@@ -46,15 +46,24 @@ fn value<const QUANTIZE: bool>(d: f32, depth: f32, inv_depth: f32, last_depth: i
         let dq = (d as i32).clamp(0, last_depth) as f32;
         (depth - dq) * inv_depth
     } else {
-        ((depth - d) * inv_depth).max(f32::MIN_POSITIVE)
+        // A select, not `f32::max` (whose NaN handling costs; `d` is finite here).
+        let v = (depth - d) * inv_depth;
+        if v > f32::MIN_POSITIVE {
+            v
+        } else {
+            f32::MIN_POSITIVE
+        }
     }
 }
 
 /// ⌊v⌋ as an index for `0 ≤ v ≤ n`, clamped to `[0, n − 1]`: `N/2 + g` can round up to
-/// exactly `n` when `|g|` is just below `N/2`.
+/// exactly `n` when `|g|` is just below `N/2`. `v` is never negative (the window test passed:
+/// `g > −N/2`, and rounding keeps the sum at or above 0), so the clamp is `min(v, n − 1)`
+/// taken before the conversion, as a select (`last` is `n − 1` as f32, exact).
 #[inline(always)]
-fn cell(v: f32, last: i32) -> usize {
-    (v as i32).clamp(0, last) as usize
+fn cell(v: f32, last: f32) -> usize {
+    let v = if v < last { v } else { last };
+    v as i32 as usize
 }
 
 /// Z-buffer: the largest value (nearest to the near face) wins. Empty pixels are 0 and
@@ -108,7 +117,10 @@ fn project_points<const QUANTIZE: bool>(
         cfg.depth_cells as f32,
     );
     let inv_d = 1.0 / d;
-    let (last_row, last_col) = (cfg.plane_h as i32 - 1, cfg.plane_w as i32 - 1);
+    let (last_row, last_col) = (
+        cfg.plane_h.saturating_sub(1) as f32,
+        cfg.plane_w.saturating_sub(1) as f32,
+    );
     let last_depth = cfg.depth_cells as i32 - 1;
     let w_cells = cfg.plane_w;
     let (half_h, half_w, half_d) = (h * 0.5, w * 0.5, d * 0.5);
