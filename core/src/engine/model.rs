@@ -388,9 +388,8 @@ fn keep_generic_kernels() {
     core::hint::black_box(&*tract_onnx::tract_core::tract_linalg::generic::mmm::generic_f64_4x4);
 }
 
-/// The SHA-256 of the model `bytes`, refused (`ModelDigestMismatch`, both digests named)
-/// when an `expected` one differs.
-/// The SHA-256 of `bytes`, checked against `expected`, and the protobuf decoded from them.
+/// The SHA-256 of `bytes`, checked against `expected` ([`checked_digest`]), and the protobuf
+/// decoded from them ([`decode`]).
 pub(super) fn digest_and_decode(
     bytes: &[u8],
     expected: Option<[u8; 32]>,
@@ -399,6 +398,8 @@ pub(super) fn digest_and_decode(
     Ok((digest, decode(bytes)?))
 }
 
+/// The SHA-256 of the model `bytes`, refused (`ModelDigestMismatch`, both digests named)
+/// when an `expected` one differs.
 fn checked_digest(bytes: &[u8], expected: Option<[u8; 32]>) -> Result<[u8; 32], InitError> {
     let digest: [u8; 32] = Sha256::digest(bytes).into();
     match expected {
