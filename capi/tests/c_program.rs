@@ -21,10 +21,13 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 mod common;
-use common::{root, run, write_lunar_kitti};
+use common::{root, run, write_kitti, write_lunar_kitti};
+use lidarpose_std::sim::Scenario;
 
 const FRAMES: usize = 8;
 const VALGRIND_FRAMES: usize = 4;
+/// Scans of the drone sequence the C program runs through the VLP-16 profile.
+const DRONE_FRAMES: usize = 6;
 // Natively the C library and the Rust engine are the same code on the same CPU: bit-equal
 // poses. Under valgrind tract's SIMD kernels differ (see tests/c/main.c) by about 1e-5 in the
 // network's output, and the refinement's fixed six iterations, seeded there, end up to about
@@ -89,6 +92,13 @@ fn write_fixture(dir: &Path) {
         .expect("fmt");
     });
     std::fs::write(dir.join("expected.txt"), expected).expect("expected");
+    // The drone's first test-split descent, for its profile's per-axis trust (`drone/`).
+    write_kitti(
+        &dir.join("drone"),
+        (Scenario::DroneMockup, 1005, 100500),
+        DRONE_FRAMES,
+        |_, _| {},
+    );
     std::fs::write(
         dir.join("corrupt.onnx"),
         b"\x08\x07garbage, not a protobuf model",

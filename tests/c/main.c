@@ -9,7 +9,9 @@
  * estimate for each frame ("t_ns px py pz qw qx qy qz flags"), written by
  * capi/tests/c_program.rs. The program runs the sequence through the C ABI and checks every
  * pose against the Rust engine's, and checks that bad input gets its documented status,
- * leaves the output untouched and the handle usable. Exit status 0 only if all passed.
+ * leaves the output untouched and the handle usable. FIXTURE_DIR/drone is a drone mock-up
+ * sequence, run with the VLP-16 profile's defaults through MISMATCHED_MODEL (the drone model)
+ * to check the axes its health word marks weak. Exit status 0 only if all passed.
  *
  * TOLERANCE bounds |C - Rust| over positions (m) and quaternions: 0 natively (the same code
  * on the same CPU gives the same bits); under valgrind tract picks other SIMD kernels for the
@@ -85,6 +87,22 @@ static float *read_scan(const char *dir, int k, size_t *n) {
     free(xyzi);
     *n = records;
     return xyz;
+}
+
+/* Line k of DIR/times.txt (seconds) as ns; 0 when it is missing. */
+static uint64_t read_stamp_ns(const char *dir, int k) {
+    char path[4096];
+    snprintf(path, sizeof path, "%s/times.txt", dir);
+    FILE *f = fopen(path, "r");
+    double t = 0.0;
+    int ok = f != NULL;
+    for (int i = 0; ok && i <= k; i++) {
+        ok = fscanf(f, "%lf", &t) == 1;
+    }
+    if (f) {
+        fclose(f);
+    }
+    return ok ? (uint64_t)(t * 1e9 + 0.5) : 0;
 }
 
 static int read_expected(const char *dir, expected_frame *out, int max) {
@@ -405,6 +423,51 @@ static void check_arena(const char *model, const char *dir, const lidarpose_conf
 /* Run with the address space limited (capi/tests/c_program.rs: ulimit -v): an arena the
    system cannot give is LIDARPOSE_STATUS_OUT_OF_MEMORY with the field named, never an abort,
    and the same process then makes a handle with an arena it can give. */
+/* The VLP-16 profile's defaults on the drone mock-up (DIR/drone): its solution remapping leaves
+ * the axes the pair cannot fix at the network's value, and the health word marks them weak:
+ * the move along the track (z, across the rings) and the turns about x and y; the range axis
+ * x stays trusted. */
+static void check_drone_weak_axes(const char *drone_model, const char *dir) {
+    char seq[2048];
+    if (snprintf(seq, sizeof seq, "%s/drone", dir) >= (int)sizeof seq) {
+        CHECK(0, "drone: fixture path too long");
+        return;
+    }
+    lidarpose_config cfg;
+    CHECK_STATUS(lidarpose_config_default(LIDARPOSE_SENSOR_VLP16_DRONE, &cfg), LIDARPOSE_STATUS_OK);
+    lidarpose *lp = NULL;
+    lidarpose_status s = lidarpose_new(drone_model, &cfg, &lp);
+    CHECK(s == LIDARPOSE_STATUS_OK, "drone lidarpose_new: %s (%s)", lidarpose_status_str(s),
+          lidarpose_last_error());
+    if (s != LIDARPOSE_STATUS_OK) {
+        return;
+    }
+    const uint32_t weak = LIDARPOSE_HEALTH_AXIS_RX | LIDARPOSE_HEALTH_AXIS_RY | LIDARPOSE_HEALTH_AXIS_TZ;
+    int frames = 0, refined = 0;
+    for (int k = 0;; k++) {
+        size_t n = 0;
+        float *xyz = read_scan(seq, k, &n);
+        if (!xyz) {
+            break;
+        }
+        lidarpose_estimate est;
+        CHECK_STATUS(lidarpose_push_scan(lp, xyz, n, read_stamp_ns(seq, k), &est), LIDARPOSE_STATUS_OK);
+        free(xyz);
+        frames++;
+        if (k == 0 || !(est.health.flags & LIDARPOSE_HEALTH_REFINED)) {
+            continue;
+        }
+        refined++;
+        CHECK((est.health.flags & LIDARPOSE_HEALTH_WEAK_AXIS) != 0 &&
+                  (est.health.refine_weak_axes & weak) == weak &&
+                  (est.health.refine_weak_axes & LIDARPOSE_HEALTH_AXIS_TX) == 0,
+              "drone frame %d: flags 0x%x, weak axes 0x%x", k, (unsigned)est.health.flags,
+              (unsigned)est.health.refine_weak_axes);
+    }
+    CHECK(frames >= 3 && refined == frames - 1, "drone: %d frames, %d refined", frames, refined);
+    lidarpose_free(lp);
+}
+
 static int check_out_of_memory(const char *model) {
     lidarpose_config cfg;
     lidarpose_config_default(LIDARPOSE_SENSOR_FLASH_LUNAR, &cfg);
@@ -489,6 +552,7 @@ int main(int argc, char **argv) {
         CHECK(lidarpose_status_str(s) != NULL, "status_str(%u) is null", (unsigned)s);
     }
     check_new_failures(mismatched, dir);
+    check_drone_weak_axes(mismatched, dir);
 
     expected_frame expected[MAX_FRAMES];
     int n_expected = read_expected(dir, expected, MAX_FRAMES);

@@ -56,9 +56,19 @@ pub fn run(cmd: &mut Command) -> (bool, String) {
 /// Writes `n` scans from the 21st of the first lunar test-split descent into `dir` in the
 /// KITTI layout (velodyne/NNNNNN.bin, times.txt in seconds), as the C programs read it, and
 /// calls `each` with every frame and the stamp in ns that a reader of times.txt gets.
-pub fn write_lunar_kitti(dir: &Path, n: usize, mut each: impl FnMut(&Frame, u64)) {
+pub fn write_lunar_kitti(dir: &Path, n: usize, each: impl FnMut(&Frame, u64)) {
+    write_kitti(dir, (Scenario::LunarDescent, 2, 200), n, each);
+}
+
+/// [`write_lunar_kitti`] for any descent `(scenario, terrain seed, trajectory seed)`.
+pub fn write_kitti(
+    dir: &Path,
+    (scenario, terrain, trajectory): (Scenario, u64, u64),
+    n: usize,
+    mut each: impl FnMut(&Frame, u64),
+) {
     std::fs::create_dir_all(dir.join("velodyne")).expect("sequence dir");
-    let descent = Descent::new(Scenario::LunarDescent, 2, 200).expect("terrain");
+    let descent = Descent::new(scenario, terrain, trajectory).expect("terrain");
     let mut times = String::new();
     for (k, frame) in descent.iter().skip(20).take(n).enumerate() {
         let xyzi: Vec<[f32; 4]> = frame
