@@ -258,6 +258,10 @@ enum lidarpose_status
   // Every one of the process's 64 per-handle frame arenas (`MAX_ARENAS`) is held by a live
   // handle: free one first (nothing was created).
   LIDARPOSE_STATUS_TOO_MANY_HANDLES = 19,
+  // The model's input modality (`lidarpose.modality`: depth projections or range, slope
+  // and elevation images) differs from the configuration's (nothing was created; the
+  // detail names both).
+  LIDARPOSE_STATUS_MODALITY_MISMATCH = 20,
 };
 #ifndef __cplusplus
 #if __STDC_VERSION__ >= 202311L
@@ -323,6 +327,29 @@ typedef uint32_t lidarpose_refine_mode;
 #endif // __STDC_VERSION__ >= 202311L
 #endif // __cplusplus
 
+// The model's input modality (`lidarpose_config.modality`; issue #21). A model declares
+// its own (`lidarpose.modality` in its metadata); `lidarpose_new` refuses a model whose
+// modality is not the configuration's with `LIDARPOSE_STATUS_MODALITY_MISMATCH`, and
+// `lidarpose_last_error` names both.
+enum lidarpose_input_modality
+#if defined(__cplusplus) || __STDC_VERSION__ >= 202311L
+  : uint32_t
+#endif // defined(__cplusplus) || __STDC_VERSION__ >= 202311L
+ {
+  // The orthographic depth projections onto XY, XZ and YZ (the shipped flight models).
+  LIDARPOSE_INPUT_MODALITY_DEPTH = 0,
+  // The flash LiDAR's range, slope and elevation images (the paper's PANGU modality,
+  // models/flight_rse.onnx); only `LIDARPOSE_SENSOR_FLASH_LUNAR` has it.
+  LIDARPOSE_INPUT_MODALITY_RSE = 1,
+};
+#ifndef __cplusplus
+#if __STDC_VERSION__ >= 202311L
+typedef enum lidarpose_input_modality lidarpose_input_modality;
+#else
+typedef uint32_t lidarpose_input_modality;
+#endif // __STDC_VERSION__ >= 202311L
+#endif // __cplusplus
+
 // The opaque engine handle.
 typedef struct lidarpose lidarpose;
 
@@ -355,6 +382,9 @@ typedef struct lidarpose_config {
   uint32_t has_expected_sha256;
   // The expected SHA-256 of the model file, 32 bytes.
   uint8_t expected_sha256[32];
+  // A `lidarpose_input_modality` value: what the model reads. The default is the
+  // profile's depth projections.
+  uint32_t modality;
 } lidarpose_config;
 
 // The health of one estimate. Plain data, `repr(C)`.

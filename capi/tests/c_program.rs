@@ -28,6 +28,8 @@ const FRAMES: usize = 8;
 const VALGRIND_FRAMES: usize = 4;
 /// Scans of the drone sequence the C program runs through the VLP-16 profile.
 const DRONE_FRAMES: usize = 6;
+/// Scans of the lunar sequence the C program also runs through the rse model.
+const RSE_FRAMES: usize = 4;
 // Natively the C library and the Rust engine are the same code on the same CPU: bit-equal
 // poses. Under valgrind tract's SIMD kernels differ (see tests/c/main.c) by about 1e-5 in the
 // network's output, and the refinement's fixed six iterations, seeded there, end up to about
@@ -78,20 +80,41 @@ fn write_fixture(dir: &Path) {
     };
     let mut engine =
         Engine::from_path(root().join("models/flight.onnx"), cfg).expect("the flight model loads");
-    let mut expected = String::new();
-    write_lunar_kitti(dir, FRAMES, |frame, t_ns| {
-        let est = engine
-            .step(&frame.xyz(), t_ns)
-            .expect("the Rust engine steps");
+    // The range, slope and elevation model on the same scans (the C program's first frames).
+    let rse_cfg = EngineConfig {
+        projection: lidarpose_core::ProjectionConfig {
+            max_points: 20_000,
+            ..Sensor::FlashLunar
+                .rse_projection()
+                .expect("the flash has the rse modality")
+        },
+        ..cfg
+    };
+    let mut rse = Engine::from_path(root().join("models/flight_rse.onnx"), rse_cfg)
+        .expect("the rse model loads");
+    let (mut expected, mut rse_expected) = (String::new(), String::new());
+    let line = |out: &mut String, t_ns: u64, est: &lidarpose_core::Estimate| {
         let (p, q) = (est.pose.translation.vector, est.pose.rotation);
         writeln!(
-            expected,
+            out,
             "{t_ns} {:.17e} {:.17e} {:.17e} {:.17e} {:.17e} {:.17e} {:.17e} {}",
             p.x, p.y, p.z, q.w, q.i, q.j, q.k, est.health.flags
         )
         .expect("fmt");
+    };
+    let mut k = 0;
+    write_lunar_kitti(dir, FRAMES, |frame, t_ns| {
+        let xyz = frame.xyz();
+        let est = engine.step(&xyz, t_ns).expect("the Rust engine steps");
+        line(&mut expected, t_ns, &est);
+        if k < RSE_FRAMES {
+            let est = rse.step(&xyz, t_ns).expect("the rse engine steps");
+            line(&mut rse_expected, t_ns, &est);
+        }
+        k += 1;
     });
     std::fs::write(dir.join("expected.txt"), expected).expect("expected");
+    std::fs::write(dir.join("rse_expected.txt"), rse_expected).expect("rse expected");
     // The drone's first test-split descent, for its profile's per-axis trust (`drone/`).
     write_kitti(
         &dir.join("drone"),
@@ -132,10 +155,12 @@ fn c_program_matches_the_rust_engine_and_refuses_bad_input() {
     build_c_program(&exe);
     let model = root().join("models/flight.onnx");
     let drone = root().join("models/flight_drone.onnx");
+    let rse = root().join("models/flight_rse.onnx");
     let args = |frames: usize, tolerance: &str| {
         vec![
             model.display().to_string(),
             drone.display().to_string(),
+            rse.display().to_string(),
             dir.display().to_string(),
             frames.to_string(),
             tolerance.to_string(),

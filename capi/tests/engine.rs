@@ -66,6 +66,54 @@ fn init_refuses_a_projection_that_differs_from_the_models_metadata() {
 }
 
 #[test]
+fn a_depth_and_an_rse_model_load_through_one_call_and_a_modality_mismatch_is_refused() {
+    let depth = model("flight.onnx");
+    let rse = model("flight_rse.onnx");
+    let profile = Sensor::FlashLunar;
+    // The same call picks the projection each model declares.
+    let depth_cfg = profile.engine_config_for(&depth).unwrap();
+    let rse_cfg = profile.engine_config_for(&rse).unwrap();
+    assert_eq!(depth_cfg, profile.engine_config());
+    assert_eq!(Some(rse_cfg.projection), profile.rse_projection());
+    assert_eq!(
+        Engine::from_path(&rse, rse_cfg)
+            .unwrap()
+            .model_info()
+            .preset,
+        "flight-rse"
+    );
+    // Each model with the other's configuration: the status and a detail naming both.
+    for (file, cfg, model_says, config_says) in [
+        ("flight.onnx", rse_cfg, "depth", "rse"),
+        ("flight_rse.onnx", depth_cfg, "rse", "depth"),
+    ] {
+        let (code, detail) = init_error(&model_bytes(file), cfg);
+        assert_eq!(code, Error::ModalityMismatch, "{file}: {detail}");
+        assert!(
+            detail.contains(&format!("modality (lidarpose.modality) is {model_says}"))
+                && detail.contains(&format!("the configuration's is {config_says}")),
+            "{file}: {detail}"
+        );
+    }
+    // An rse model on another flash grid: its metadata names the field.
+    let mut other_grid = rse_cfg;
+    other_grid.projection.modality = lidarpose_core::Modality::Rse {
+        sensor: lidarpose_core::refine::grid::SensorGrid::Pinhole {
+            width: 128,
+            height: 128,
+            focal: [300.0, 300.0],
+        },
+    };
+    let (code, detail) = init_error(&model_bytes("flight_rse.onnx"), other_grid);
+    assert_eq!(code, Error::ModelMismatch, "{detail}");
+    assert!(detail.contains("rse_focal"), "{detail}");
+    // The drone profile has no rse projection: the rse model is refused, naming the profile.
+    let e = Sensor::Vlp16Drone.engine_config_for(&rse).unwrap_err();
+    assert_eq!(e.code, Error::ModalityMismatch, "{}", e.detail);
+    assert!(e.detail.contains("vlp16-drone"), "{}", e.detail);
+}
+
+#[test]
 fn init_refuses_corrupt_bytes_and_a_wrong_contract_version() {
     let bytes = model_bytes("flight.onnx");
     let cfg = Sensor::FlashLunar.engine_config();

@@ -40,6 +40,12 @@ pub struct DatasetArgs {
     /// of on the open floor.
     #[arg(long, alias = "arena")]
     room: bool,
+    /// The frame images: `depth` (the profiles' projections) or `rse` (the flash LiDAR's
+    /// range, slope and elevation images, issue #21; with `--scenario lunar-descent`). The
+    /// plane overrides apply on top of it (`--plane-h 128 --plane-w 64`: the paper's 768 × 64
+    /// pair input).
+    #[arg(long, default_value = "depth", value_parser = ["depth", "rse"])]
+    modality: String,
     #[command(flatten)]
     projection: ProjectionArgs,
 }
@@ -68,11 +74,25 @@ pub fn make_dataset(args: DatasetArgs) -> Result<(), String> {
         tensors: Some(ProjectionConfig::default()),
         align: None,
     };
-    // Overrides apply on top of the default of the drone scenario if given.
-    let projection = args.projection.any().then(|| {
-        args.projection
-            .apply(Scenario::DroneMockup.profile().projection())
-    });
+    // Overrides apply on top of the default of the drone scenario if given; the `rse`
+    // modality is the flash profile's, with the overrides on top.
+    let projection = if args.modality == "rse" {
+        if args.scenario != Some(Scenario::LunarDescent) {
+            return Err(
+                "--modality rse is the flash LiDAR's: it needs --scenario lunar-descent".into(),
+            );
+        }
+        let rse = Scenario::LunarDescent
+            .profile()
+            .rse_projection()
+            .ok_or("the lunar profile has no rse projection")?;
+        Some(args.projection.apply(rse))
+    } else {
+        args.projection.any().then(|| {
+            args.projection
+                .apply(Scenario::DroneMockup.profile().projection())
+        })
+    };
     if let Some(p) = projection {
         p.validate().map_err(|e| format!("projection: {e}"))?;
     }

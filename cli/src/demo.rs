@@ -29,7 +29,8 @@ pub struct DemoArgs {
     /// Output folder: demo.mcap, demo_tum.txt, demo_gt_tum.txt, demo.png, demo_metrics.json.
     #[arg(long, default_value = "out")]
     out: PathBuf,
-    /// The model (default: the shipped lunar flight model).
+    /// The model (default: the shipped lunar flight model; models/flight_rse.onnx runs the
+    /// paper's range, slope and elevation modality).
     #[arg(long)]
     model: Option<PathBuf>,
     /// Terrain seed (2: the first terrain of the lunar test split).
@@ -198,8 +199,11 @@ pub fn demo(args: DemoArgs) -> Result<(), String> {
         args.trajectory_seed,
     )
     .ok_or("terrain generation failed")?;
-    let mut engine = Engine::from_path(&model, PROFILE.engine_config())
+    let cfg = PROFILE
+        .engine_config_for(&model)
         .map_err(|e| format!("{}: {e}", model.display()))?;
+    let mut engine =
+        Engine::from_path(&model, cfg).map_err(|e| format!("{}: {e}", model.display()))?;
     std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
     println!(
         "lunar descent: terrain {} (test split, never seen in training), trajectory {}, {} scans at {} Hz; model {}",

@@ -78,7 +78,8 @@ pub struct ReplayArgs {
     /// Ground truth, TUM format (otherwise the input's own, when it has one).
     #[arg(long)]
     gt: Option<PathBuf>,
-    /// The model (default: the shipped model of the sensor).
+    /// The model (default: the shipped model of the sensor). A model that declares the rse
+    /// modality (models/flight_rse.onnx) gets the profile's range, slope and elevation images.
     #[arg(long)]
     model: Option<PathBuf>,
     /// Sensor profile.
@@ -139,10 +140,13 @@ fn reexpress(path: &Path, g_t_l0: &Isometry3<f64>) -> Result<(), String> {
     std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))
 }
 
-/// The engine configuration of the options: the profile's, with the refinement and
-/// extrinsic asked for.
-fn engine_config(args: &ReplayArgs) -> EngineConfig {
-    let mut cfg = Sensor::from(args.sensor).engine_config();
+/// The engine configuration of the options for `model`: the profile's (with the projection
+/// of the modality the model declares, depth or rse), with the refinement and extrinsic
+/// asked for.
+fn engine_config(args: &ReplayArgs, model: &Path) -> Result<EngineConfig, String> {
+    let mut cfg = Sensor::from(args.sensor)
+        .engine_config_for(model)
+        .map_err(|e| format!("{}: {e}", model.display()))?;
     match args.refine {
         RefineArg::Default => {}
         RefineArg::Off => cfg.refine = RefineConfig::off(cfg.refine.sensor),
@@ -152,7 +156,7 @@ fn engine_config(args: &ReplayArgs) -> EngineConfig {
         let r = |i: usize| rpy.get(i).copied().unwrap_or(0.0).to_radians();
         cfg.extrinsic = Some(rotation_from_rpy(r(0), r(1), r(2)));
     }
-    cfg
+    Ok(cfg)
 }
 
 /// Steps `estimator` through the scans of `source` into `recorder` until the input ends or
@@ -196,12 +200,12 @@ fn step_through(
 
 /// Runs the replay.
 pub fn replay(args: ReplayArgs) -> Result<(), String> {
-    let cfg = engine_config(&args);
     let default_model = Sensor::from(args.sensor).model_file();
     let model = args
         .model
         .clone()
         .unwrap_or_else(|| shipped_model(default_model));
+    let cfg = engine_config(&args, &model)?;
     let engine = Engine::from_path(&model, cfg).map_err(|e| format!("{}: {e}", model.display()))?;
     let mut source = Source::open(&args.input, args.topic.as_deref(), cfg.frame_period_ns)
         .map_err(|e| e.to_string())?;

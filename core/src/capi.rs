@@ -59,6 +59,20 @@ pub enum RefineMode {
     Projective = 2,
 }
 
+/// The model's input modality (`lidarpose_config.modality`; the paper's §3.1). A model declares
+/// its own (`lidarpose.modality` in its metadata); `lidarpose_new` refuses a model whose
+/// modality is not the configuration's with `LIDARPOSE_STATUS_MODALITY_MISMATCH`, and
+/// `lidarpose_last_error` names both.
+#[repr(u32)]
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum InputModality {
+    /// The orthographic depth projections onto XY, XZ and YZ (the shipped flight models).
+    Depth = 0,
+    /// The flash LiDAR's range, slope and elevation images (the paper's PANGU modality,
+    /// models/flight_rse.onnx); only `LIDARPOSE_SENSOR_FLASH_LUNAR` has it.
+    Rse = 1,
+}
+
 /// Init-time configuration. Fill it with `lidarpose_config_default`, then change fields.
 #[repr(C)]
 #[derive(Copy, Clone, Debug, PartialEq)]
@@ -90,6 +104,9 @@ pub struct Config {
     pub has_expected_sha256: u32,
     /// The expected SHA-256 of the model file, 32 bytes.
     pub expected_sha256: [u8; 32],
+    /// A `lidarpose_input_modality` value: what the model reads. The default is the
+    /// profile's depth projections.
+    pub modality: u32,
 }
 
 /// One estimate. All frames as in `lidarpose-core`'s `pose` module.
@@ -234,6 +251,25 @@ fn engine_config(cfg: &Config) -> Result<EngineConfig, InitError> {
         ))
     })?;
     let mut ec = profile.engine_config();
+    match cfg.modality {
+        0 => {}
+        1 => {
+            let rse = profile.rse_projection().ok_or_else(|| {
+                bad(std::format!(
+                    "modality {} (rse) is a flash LiDAR's; sensor {} ({}) has none",
+                    cfg.modality,
+                    cfg.sensor,
+                    profile.name()
+                ))
+            })?;
+            ec.projection = rse;
+        }
+        other => {
+            return Err(bad(std::format!(
+                "modality {other} is not a lidarpose_input_modality (0 to 1)"
+            )))
+        }
+    }
     if cfg.max_points > 0 {
         ec.projection.max_points = cfg.max_points as usize;
     }
@@ -323,6 +359,7 @@ pub unsafe extern "C" fn lidarpose_config_default(sensor: u32, out: *mut Config)
             refine_stride: u32::from(refine_stride),
             has_expected_sha256: 0,
             expected_sha256: [0; 32],
+            modality: InputModality::Depth as u32,
         };
         // SAFETY: `out` is non-null and writable per the contract.
         unsafe { out.write(cfg) };

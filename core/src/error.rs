@@ -61,11 +61,15 @@ pub enum Error {
     /// Every one of the process's 64 per-handle frame arenas (`MAX_ARENAS`) is held by a live
     /// handle: free one first (nothing was created).
     TooManyHandles = 19,
+    /// The model's input modality (`lidarpose.modality`: depth projections or range, slope
+    /// and elevation images) differs from the configuration's (nothing was created; the
+    /// detail names both).
+    ModalityMismatch = 20,
 }
 
 impl Error {
     /// Every variant, in code order.
-    pub const ALL: [Error; 19] = [
+    pub const ALL: [Error; 20] = [
         Error::InvalidConfig,
         Error::BufferSize,
         Error::EmptyScan,
@@ -85,6 +89,7 @@ impl Error {
         Error::ModelDigestMismatch,
         Error::TimeJump,
         Error::TooManyHandles,
+        Error::ModalityMismatch,
     ];
 
     /// The numeric status code (never 0, which means success at the C boundary).
@@ -119,6 +124,7 @@ impl Error {
             Error::ModelDigestMismatch => c"model SHA-256 differs from the expected digest",
             Error::TimeJump => c"scan timestamp jumps more than 60 s ahead, or is the largest",
             Error::TooManyHandles => c"every per-handle frame arena is in use",
+            Error::ModalityMismatch => c"model modality differs from the configuration's",
         }
     }
 

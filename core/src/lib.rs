@@ -72,11 +72,11 @@ pub mod refine;
 pub mod so3;
 
 #[cfg(feature = "tract")]
-pub use engine::{Engine, EngineConfig, Estimate, InitError};
+pub use engine::{declared_modality, Engine, EngineConfig, Estimate, InitError};
 pub use error::Error;
 pub use health::Health;
 pub use pose::{PoseAccumulator, RelativePose};
 pub use profile::{Sensor, SensorGeometry};
 pub use projection::{
-    FrameReport, FrameStats, Normalization, PairView, ProjectionConfig, Projector,
+    FrameReport, FrameStats, Modality, Normalization, PairView, ProjectionConfig, Projector,
 };

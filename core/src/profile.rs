@@ -10,8 +10,8 @@
 //! The settings were chosen on the validation split; why, and what they measure, is in
 //! models/MODEL_CARD.md.
 
-use crate::align::{AlignConfig, Level};
-use crate::projection::{Normalization, ProjectionConfig};
+use crate::align::{AlignConfig, AlignInput, Level};
+use crate::projection::{Modality, Normalization, ProjectionConfig};
 use crate::refine::grid::SensorGrid;
 use crate::refine::{BackEnd, RefineConfig};
 
@@ -135,6 +135,15 @@ impl Sensor {
         }
     }
 
+    /// The shipped flight model of the `rse` modality (issue #21; [`Sensor::rse_projection`]),
+    /// a file name under models/, for the profiles that have it.
+    pub const fn rse_model_file(self) -> Option<&'static str> {
+        match self {
+            Sensor::FlashLunar => Some("flight_rse.onnx"),
+            Sensor::Vlp16Drone | Sensor::Hdl32e => None,
+        }
+    }
+
     /// The sensor's geometry.
     pub const fn geometry(self) -> SensorGeometry {
         match self {
@@ -203,6 +212,40 @@ impl Sensor {
         }
     }
 
+    /// The alignment of the `rse` modality for the planes of `projection` (issue #21): the
+    /// profile's pyramid on the range image (plane 0), turned into the boresight depth
+    /// first ([`AlignInput::BoresightDepth`]). `None` for a projection that is not `rse`.
+    pub fn rse_alignment(self, projection: &ProjectionConfig) -> Option<AlignConfig> {
+        let Modality::Rse { sensor } = projection.modality else {
+            return None;
+        };
+        Some(AlignConfig {
+            plane: 0,
+            plane_h: projection.plane_h,
+            plane_w: projection.plane_w,
+            input: AlignInput::BoresightDepth { sensor },
+            ..self.alignment()
+        })
+    }
+
+    /// The `rse` modality's projection (issue #21; [`crate::projection::rse`]): the flash
+    /// LiDAR's range, slope and elevation images on its own 128 × 128 grid, binned 2 × 2 to
+    /// the flight networks' 64 × 64 planes and range-scaled as the depth flash projection
+    /// (the same hysteresis; its window fields are kept, and do not enter the images). The
+    /// paper's 768 × 64 pair input (`paper-rse`) is this with 128 × 64 planes. `None` for the
+    /// spinning LiDARs: the paper's modality is the flash LiDAR's.
+    pub fn rse_projection(self) -> Option<ProjectionConfig> {
+        match self {
+            Sensor::FlashLunar => Some(ProjectionConfig {
+                modality: Modality::Rse {
+                    sensor: self.grid(),
+                },
+                ..self.projection()
+            }),
+            Sensor::Vlp16Drone | Sensor::Hdl32e => None,
+        }
+    }
+
     /// The shipped direct alignment ([`crate::align`]; the flight models' `align` input,
     /// model contract 2): the boresight plane of the projection's window (XY for the flash,
     /// YZ for the Velodynes, whose window centre is on +x) and the pyramid the network was
@@ -222,6 +265,7 @@ impl Sensor {
                 .iter()
                 .map(|&(cell, steps)| Level { cell, steps })
                 .collect(),
+            input: AlignInput::Plane,
         }
     }
 
@@ -311,6 +355,32 @@ impl Sensor {
     }
 }
 
+#[cfg(feature = "tract")]
+impl Sensor {
+    /// The engine configuration for the model file at `path`: [`Sensor::engine_config`],
+    /// with [`Sensor::rse_projection`] where the model declares the `rse` modality
+    /// ([`crate::engine::declared_modality`]). A depth model and an RSE model then load
+    /// through the same call; an `rse` model on a profile without that projection is
+    /// refused (`ModalityMismatch`, naming both).
+    pub fn engine_config_for(
+        self,
+        path: impl AsRef<std::path::Path>,
+    ) -> Result<crate::engine::EngineConfig, crate::engine::InitError> {
+        let mut cfg = self.engine_config();
+        let declared = crate::engine::declared_modality(path)?;
+        if declared == "rse" {
+            cfg.projection = self.rse_projection().ok_or_else(|| crate::engine::InitError {
+                code: crate::error::Error::ModalityMismatch,
+                detail: std::format!(
+                    "the model's modality (lidarpose.modality) is rse, and the {} profile has depth only",
+                    self.name()
+                ),
+            })?;
+        }
+        Ok(cfg)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -330,6 +400,9 @@ mod tests {
     fn every_profile_is_valid() {
         for s in Sensor::all() {
             assert!(s.projection().validate().is_ok(), "{s:?}");
+            if let Some(p) = s.rse_projection() {
+                assert!(p.validate().is_ok(), "{s:?}");
+            }
             assert!(s.grid().is_valid(), "{s:?}");
             assert!(s.refine().validate().is_ok(), "{s:?}");
             assert!(s.frame_period_ns() > 0);

@@ -4,7 +4,7 @@
 //! makes it panic or return a non-finite feature: the result is finite features or
 //! `NonFinite`.
 
-use lidarpose_core::align::{AlignConfig, Aligner, Level, FEATURES};
+use lidarpose_core::align::{AlignConfig, AlignInput, Aligner, Level, FEATURES};
 use lidarpose_core::Error;
 use proptest::prelude::*;
 
@@ -20,6 +20,7 @@ fn config() -> AlignConfig {
             .iter()
             .map(|&(cell, steps)| Level { cell, steps })
             .collect(),
+        input: AlignInput::Plane,
     }
 }
 

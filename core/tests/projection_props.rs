@@ -1,6 +1,6 @@
 //! Property tests of the projection (paper eq. 4–6) and its ring.
 
-use lidarpose_core::{Error, Normalization, ProjectionConfig, Projector};
+use lidarpose_core::{Error, Modality, Normalization, ProjectionConfig, Projector};
 use proptest::prelude::*;
 
 fn projector(cfg: ProjectionConfig) -> Projector<Vec<f32>> {
@@ -63,6 +63,7 @@ fn any_config() -> impl Strategy<Value = ProjectionConfig> {
                 normalization,
                 quantize_depth,
                 max_points,
+                modality: Modality::Depth,
             },
         )
 }

@@ -3,8 +3,9 @@ inputs `image` [1,1,6H,W], for the alignment presets `align` [1,9] (the raw feat
 lidarpose-core's direct alignment, computed by the engine before the graph), and for the
 LSTM presets `h0`, `c0` [layers,1,hidden]; outputs `pose` [1,12] (eq. 3, raw: R
 column-major, t in metres or in units of the pair scale) and `h1`, `c1`. metadata_props
-carry the contract version, the projection and, with an alignment, the stage's plane and
-pyramid (`lidarpose.align_plane`, `lidarpose.align_levels`).
+carry the contract version, the projection, the input modality (`lidarpose.modality`: depth,
+or rse with `lidarpose.rse_sensor` and `lidarpose.rse_focal`, issue #21) and, with an
+alignment, the stage's plane and pyramid (`lidarpose.align_plane`, `lidarpose.align_levels`).
 
     .venv/bin/python export.py --checkpoint runs/flight-lunar/best.pt --out ../flight.onnx
 """
@@ -60,11 +61,19 @@ def export(model, ck, out: Path):
         "lidarpose.seed": str(ck.get("seed", 0)),
         "lidarpose.epoch": str(ck.get("epoch", -1)),
     }
+    # The input modality (issue #21): what the engine's input stage makes from the points.
+    meta["lidarpose.modality"] = p.get("modality", "depth")
+    if meta["lidarpose.modality"] == "rse":
+        # The flash grid the range, slope and elevation images are made on.
+        meta["lidarpose.rse_sensor"] = "x".join(str(v) for v in p["rse_sensor"])
+        meta["lidarpose.rse_focal"] = json.dumps(p["rse_focal"])
     if model.takes_align:
         # The engine's alignment stage: the boresight plane (0 XY, 1 XZ, 2 YZ) and the
         # pyramid, "cell x steps" per level, coarse to fine.
         meta["lidarpose.align_plane"] = str(boresight_plane(p))
         meta["lidarpose.align_levels"] = align_levels(model.preset)
+        # What the stage makes of the plane: the rse range image becomes the boresight depth.
+        meta["lidarpose.align_input"] = "boresight_depth" if meta["lidarpose.modality"] == "rse" else "plane"
     for k, v in meta.items():
         entry = m.metadata_props.add()
         entry.key, entry.value = k, v

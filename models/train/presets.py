@@ -77,6 +77,15 @@ PRESETS = {
     # drone validation, full-resolution steps made the linear readout fail).
     "flight-sparse": Preset("flight-sparse", ALIGNED_CONVS, 256, 2, 192, 12, True, True, True, align=SPARSE_LEVELS),
     "cnn-only-sparse": Preset("cnn-only-sparse", ALIGNED_CONVS, 256, 0, 192, 12, True, True, True, align=SPARSE_LEVELS),
+    # The paper's PANGU modality (§3.1–3.2, Table 4; issue #21): the flash LiDAR's range,
+    # slope and elevation images instead of depth projections (`lidarpose dataset
+    # --modality rse`, made by lidarpose-core's `projection::rse`). `paper-rse` is the paper
+    # preset's network on the paper's 768 x 64 pair input (128 x 64 images,
+    # `--plane-h 128 --plane-w 64`); `flight-rse` is the flight network on 64 x 64 images,
+    # its direct alignment on the range image (plane 0), whose mean change over the frame
+    # is the boresight translation as the XY depth plane's is.
+    "paper-rse": Preset("paper-rse", ((64, 5, 2, 3), (128, 5, 2, 2), (256, 5, 2, 2)), 1024, 3, 1000, 1024, False),
+    "flight-rse": Preset("flight-rse", ALIGNED_CONVS, 256, 2, 192, 12, True, True, True, align=ALIGN_LEVELS),
     # The second design (shipped for the lunar scenario until the alignment layer): the
     # correlation layer on 2 × 2-pixel cells within ±2 cells (±4 pixels). At full resolution
     # its 81 shifts cost as much in tract as the whole conv stack (about 3 ms of a 5.6 ms
@@ -274,8 +283,17 @@ class PoseNet(nn.Module):
         return self.denormalize(self.normalized(self.head(y[:, 0]), direct)), h1, c1
 
 
+def modality(preset_name):
+    """The input modality a preset is trained on: `rse` for the `-rse` presets, else `depth`."""
+    return "rse" if preset_name.endswith("-rse") else "depth"
+
+
 def build(preset_name, projection, mean, std):
-    """The network of a preset for a projection (as train.py, export.py and evaluate.py make it)."""
+    """The network of a preset for a projection (as train.py, export.py and evaluate.py make
+    it); a projection of another modality than the preset's is refused."""
+    made = projection.get("modality", "depth")
+    if made != modality(preset_name):
+        raise ValueError(f"preset {preset_name} reads {modality(preset_name)} images; the dataset holds {made}")
     return PoseNet(PRESETS[preset_name], projection["plane_h"], projection["plane_w"], mean, std)
 
 

@@ -1,7 +1,7 @@
 /*
  * A C program against include/lidarpose.h and liblidarpose.a (issue #5, must-show 2 and 3).
  *
- *   lidarpose_c_check MODEL MISMATCHED_MODEL FIXTURE_DIR FRAMES TOLERANCE
+ *   lidarpose_c_check MODEL MISMATCHED_MODEL RSE_MODEL FIXTURE_DIR FRAMES TOLERANCE
  *   lidarpose_c_check --out-of-memory MODEL      (under a limited address space)
  *
  * FIXTURE_DIR holds a short simulated sequence in the KITTI layout (velodyne/NNNNNN.bin:
@@ -11,7 +11,9 @@
  * pose against the Rust engine's, and checks that bad input gets its documented status,
  * leaves the output untouched and the handle usable. FIXTURE_DIR/drone is a drone mock-up
  * sequence, run with the VLP-16 profile's defaults through MISMATCHED_MODEL (the drone model)
- * to check the axes its health word marks weak. Exit status 0 only if all passed.
+ * to check the axes its health word marks weak. RSE_MODEL (the range, slope and elevation
+ * model) runs the same scans with cfg.modality set, against rse_expected.txt, and each model
+ * with the other's modality is refused. Exit status 0 only if all passed.
  *
  * TOLERANCE bounds |C - Rust| over positions (m) and quaternions: 0 natively (the same code
  * on the same CPU gives the same bits); under valgrind tract picks other SIMD kernels for the
@@ -105,9 +107,9 @@ static uint64_t read_stamp_ns(const char *dir, int k) {
     return ok ? (uint64_t)(t * 1e9 + 0.5) : 0;
 }
 
-static int read_expected(const char *dir, expected_frame *out, int max) {
+static int read_expected_file(const char *dir, const char *name, expected_frame *out, int max) {
     char path[4096];
-    snprintf(path, sizeof path, "%s/expected.txt", dir);
+    snprintf(path, sizeof path, "%s/%s", dir, name);
     FILE *f = fopen(path, "r");
     if (!f) {
         return -1;
@@ -468,6 +470,77 @@ static void check_drone_weak_axes(const char *drone_model, const char *dir) {
     lidarpose_free(lp);
 }
 
+static int read_expected(const char *dir, expected_frame *out, int max) {
+    return read_expected_file(dir, "expected.txt", out, max);
+}
+
+/* The paper's range, slope and elevation modality (RSE_MODEL, models/flight_rse.onnx): the
+ * same lidarpose_new with cfg.modality = LIDARPOSE_INPUT_MODALITY_RSE runs it on the lunar
+ * fixture and matches the Rust engine's poses (rse_expected.txt) to TOLERANCE; either model
+ * with the other's modality is refused with LIDARPOSE_STATUS_MODALITY_MISMATCH, and
+ * last_error names both modalities; a modality out of range, or rse on a spinning sensor, is
+ * an invalid configuration naming the field. */
+static void check_rse_modality(const char *rse_model, const char *depth_model, const char *dir,
+                               double tolerance) {
+    lidarpose_config cfg;
+    CHECK_STATUS(lidarpose_config_default(LIDARPOSE_SENSOR_FLASH_LUNAR, &cfg), LIDARPOSE_STATUS_OK);
+    CHECK(cfg.modality == LIDARPOSE_INPUT_MODALITY_DEPTH, "default modality %u", (unsigned)cfg.modality);
+    lidarpose *lp = (lidarpose *)0x1;
+    CHECK_STATUS(lidarpose_new(rse_model, &cfg, &lp), LIDARPOSE_STATUS_MODALITY_MISMATCH);
+    CHECK_ERROR_NAMES("modality (lidarpose.modality) is rse");
+    CHECK_ERROR_NAMES("the configuration's is depth");
+    CHECK(lp == (lidarpose *)0x1, "handle written on MODALITY_MISMATCH");
+    cfg.modality = LIDARPOSE_INPUT_MODALITY_RSE;
+    CHECK_STATUS(lidarpose_new(depth_model, &cfg, &lp), LIDARPOSE_STATUS_MODALITY_MISMATCH);
+    CHECK_ERROR_NAMES("modality (lidarpose.modality) is depth");
+    CHECK_ERROR_NAMES("the configuration's is rse");
+    cfg.modality = 2;
+    CHECK_STATUS(lidarpose_new(rse_model, &cfg, &lp), LIDARPOSE_STATUS_INVALID_CONFIG);
+    CHECK_ERROR_NAMES("modality 2");
+    lidarpose_config spinning;
+    CHECK_STATUS(lidarpose_config_default(LIDARPOSE_SENSOR_VLP16_DRONE, &spinning), LIDARPOSE_STATUS_OK);
+    spinning.modality = LIDARPOSE_INPUT_MODALITY_RSE;
+    CHECK_STATUS(lidarpose_new(rse_model, &spinning, &lp), LIDARPOSE_STATUS_INVALID_CONFIG);
+    CHECK_ERROR_NAMES("vlp16-drone");
+
+    expected_frame expected[MAX_FRAMES];
+    int frames = read_expected_file(dir, "rse_expected.txt", expected, MAX_FRAMES);
+    CHECK(frames >= 3, "rse_expected.txt has %d frames", frames);
+    cfg.modality = LIDARPOSE_INPUT_MODALITY_RSE;
+    cfg.max_points = CAPACITY;
+    lp = NULL;
+    lidarpose_status s = lidarpose_new(rse_model, &cfg, &lp);
+    CHECK(s == LIDARPOSE_STATUS_OK, "rse lidarpose_new: %s (%s)", lidarpose_status_str(s),
+          lidarpose_last_error());
+    if (s != LIDARPOSE_STATUS_OK) {
+        return;
+    }
+    double worst = 0.0;
+    for (int k = 0; k < frames; k++) {
+        size_t n = 0;
+        float *xyz = read_scan(dir, k, &n);
+        CHECK(xyz != NULL, "rse: cannot read scan %d", k);
+        if (!xyz) {
+            break;
+        }
+        lidarpose_estimate est;
+        CHECK_STATUS(lidarpose_push_scan(lp, xyz, n, expected[k].t_ns, &est), LIDARPOSE_STATUS_OK);
+        free(xyz);
+        for (int i = 0; i < 3; i++) {
+            worst = fmax(worst, fabs(est.position[i] - expected[k].position[i]));
+        }
+        for (int i = 0; i < 4; i++) {
+            worst = fmax(worst, fabs(est.orientation[i] - expected[k].orientation[i]));
+        }
+        CHECK(est.health.flags == expected[k].flags, "rse frame %d: flags %u, Rust %u", k,
+              (unsigned)est.health.flags, (unsigned)expected[k].flags);
+    }
+    CHECK(worst <= tolerance, "rse: |C - Rust| = %.3g over %d frames, tolerance %.3g", worst,
+          frames, tolerance);
+    printf("rse modality: %d frames, max |C - Rust| = %.3g; mismatches refused\n", frames, worst);
+    lidarpose_free(lp);
+}
+
 static int check_out_of_memory(const char *model) {
     lidarpose_config cfg;
     lidarpose_config_default(LIDARPOSE_SENSOR_FLASH_LUNAR, &cfg);
@@ -538,21 +611,22 @@ int main(int argc, char **argv) {
     if (argc == 3 && strcmp(argv[1], "--handles") == 0) {
         return check_handle_limit(argv[2]);
     }
-    if (argc != 6) {
-        fprintf(stderr, "usage: %s MODEL MISMATCHED_MODEL FIXTURE_DIR FRAMES TOLERANCE\n"
+    if (argc != 7) {
+        fprintf(stderr, "usage: %s MODEL MISMATCHED_MODEL RSE_MODEL FIXTURE_DIR FRAMES TOLERANCE\n"
                         "       %s --out-of-memory MODEL\n"
                         "       %s --handles MODEL\n", argv[0], argv[0], argv[0]);
         return 2;
     }
-    const char *model = argv[1], *mismatched = argv[2], *dir = argv[3];
-    int frames = atoi(argv[4]);
-    double tolerance = atof(argv[5]);
+    const char *model = argv[1], *mismatched = argv[2], *rse_model = argv[3], *dir = argv[4];
+    int frames = atoi(argv[5]);
+    double tolerance = atof(argv[6]);
     printf("%s\n", lidarpose_version());
-    for (uint32_t s = 0; s < 20; s++) {
+    for (uint32_t s = 0; s <= LIDARPOSE_STATUS_MODALITY_MISMATCH; s++) {
         CHECK(lidarpose_status_str(s) != NULL, "status_str(%u) is null", (unsigned)s);
     }
     check_new_failures(mismatched, dir);
     check_drone_weak_axes(mismatched, dir);
+    check_rse_modality(rse_model, model, dir, tolerance);
 
     expected_frame expected[MAX_FRAMES];
     int n_expected = read_expected(dir, expected, MAX_FRAMES);

@@ -89,9 +89,11 @@ impl ModelReport {
     }
 }
 
-/// The shipped engine configuration of the sensor profile of the scenario named `scenario`.
-fn engine_config(scenario: &str) -> Option<EngineConfig> {
-    lidarpose_std::sim::scenario::scenario_named(scenario).map(|s| s.profile().engine_config())
+/// The shipped engine configuration of the sensor profile of the scenario named `scenario`
+/// for `model` (the projection of the modality it declares: depth or rse).
+fn engine_config(scenario: &str, model: &Path) -> Option<Result<EngineConfig, InitError>> {
+    lidarpose_std::sim::scenario::scenario_named(scenario)
+        .map(|s| s.profile().engine_config_for(model))
 }
 
 fn frame<'a>(a: &'a Array, k: usize, model: &str, name: &str) -> Result<&'a [f32], GoldenError> {
@@ -154,8 +156,12 @@ pub fn check_model_file(
         .inputs
         .get(&entry.inputs)
         .ok_or_else(|| shape_err(format!("unknown input set {}", entry.inputs)))?;
-    let cfg = engine_config(&set.scenario)
-        .ok_or_else(|| shape_err(format!("unknown scenario {}", set.scenario)))?;
+    let cfg = engine_config(&set.scenario, model)
+        .ok_or_else(|| shape_err(format!("unknown scenario {}", set.scenario)))?
+        .map_err(|source| GoldenError::Init {
+            model: name.to_string(),
+            source,
+        })?;
     let mut engine = Engine::from_path(model, cfg).map_err(|source| GoldenError::Init {
         model: name.to_string(),
         source,

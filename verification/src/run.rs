@@ -59,6 +59,7 @@ pub fn static_label(label: &str) -> Option<&'static str> {
     shipped_rows(Scenario::LunarDescent)
         .into_iter()
         .chain(shipped_rows(Scenario::DroneMockup))
+        .chain(rse_rows(Scenario::LunarDescent))
         .map(|r| r.label)
         .find(|l| *l == label)
 }
@@ -135,6 +136,28 @@ pub fn shipped_rows(scenario: Scenario) -> Vec<RowSpec> {
             label: "refinement (constant velocity)",
             model: lstm,
             kind: RowKind::Geometric(refine),
+        },
+    ]
+}
+
+/// The rows of the paper's PANGU modality (issue #21) for a scenario whose profile has it
+/// (the lunar flash): the RSE CNN-LSTM alone and with the profile's refinement. None for
+/// the drone.
+pub fn rse_rows(scenario: Scenario) -> Vec<RowSpec> {
+    let profile = scenario.profile();
+    let Some(model) = profile.rse_model_file() else {
+        return Vec::new();
+    };
+    vec![
+        RowSpec {
+            label: "RSE CNN-LSTM",
+            model,
+            kind: RowKind::Network(None),
+        },
+        RowSpec {
+            label: "RSE CNN-LSTM + refinement",
+            model,
+            kind: RowKind::Network(Some(profile.refine())),
         },
     ]
 }
@@ -249,11 +272,11 @@ pub fn load_rows(
             };
             let estimator = match row.kind {
                 RowKind::Network(refine) => {
-                    let mut cfg = scenario.profile().engine_config();
+                    let path = models.join(row.model);
+                    // The projection of the modality the model declares (depth or rse).
+                    let mut cfg = scenario.profile().engine_config_for(&path).map_err(init)?;
                     cfg.refine = refine.unwrap_or(RefineConfig::off(cfg.refine.sensor));
-                    RowEstimator::Engine(Box::new(
-                        Engine::from_path(models.join(row.model), cfg).map_err(init)?,
-                    ))
+                    RowEstimator::Engine(Box::new(Engine::from_path(path, cfg).map_err(init)?))
                 }
                 RowKind::Geometric(refine) => RowEstimator::Geometric {
                     refiner: Box::new(Refiner::with_owned_storage(refine).map_err(|code| {

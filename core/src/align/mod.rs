@@ -31,6 +31,7 @@ pub mod step;
 pub mod warp;
 
 use crate::error::Error;
+use crate::refine::grid::SensorGrid;
 
 /// Features per pair: u_r, u_c (full-resolution pixels), c, α, β, γ, the rms residual of the
 /// last fit, the fraction of pixels used, the rms residual of the first (coarsest) fit.
@@ -58,11 +59,33 @@ pub struct Level {
     pub steps: usize,
 }
 
+/// What the alignment makes of its plane before the fit (`lidarpose.align_input`).
+#[derive(Copy, Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum AlignInput {
+    /// `plane`: the plane's values as they are (a depth projection's boresight plane).
+    Plane,
+    /// `boresight_depth`: the plane is the `rse` modality's range image on this flash
+    /// LiDAR's pinhole grid (binned to the plane), and each pixel is first turned into the
+    /// boresight depth `z = r · cos e`, with `e` the elevation of the pixel's centre
+    /// (issue #21). That map behaves as the depth projection's XY plane, which the model of
+    /// the fit assumes: a lateral move shifts it and keeps its values, a boresight move
+    /// offsets it, a tilt adds a ramp. The range image does not: its `1 / cos e` bowl stays
+    /// with the sensor while the ground moves under it (on the lunar training split the
+    /// alignment's linear readout of t_x then failed: normalized MSE 0.67 against the depth
+    /// plane's 0.07).
+    BoresightDepth {
+        /// The flash LiDAR's grid (a pinhole grid whose sides are multiples of the plane's).
+        sensor: SensorGrid,
+    },
+}
+
 /// Which plane is aligned, its size, and the pyramid.
 #[derive(Clone, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct AlignConfig {
-    /// The boresight plane: 0 XY, 1 XZ, 2 YZ (the order of the stacked frame image).
+    /// The boresight plane: 0 XY, 1 XZ, 2 YZ (the order of the stacked frame image; the
+    /// range image is plane 0 of the `rse` modality).
     pub plane: usize,
     /// Plane rows, as the projection's `plane_h`.
     pub plane_h: usize,
@@ -70,6 +93,8 @@ pub struct AlignConfig {
     pub plane_w: usize,
     /// Coarse to fine.
     pub levels: heapless::Vec<Level, MAX_LEVELS>,
+    /// What is made of the plane before the fit.
+    pub input: AlignInput,
 }
 
 impl AlignConfig {
@@ -85,16 +110,41 @@ impl AlignConfig {
                     && self.plane_h / l.cell >= 3
                     && self.plane_w / l.cell >= 3
             });
-        if self.plane < 3 && levels_ok && self.plane_h <= 4096 && self.plane_w <= 4096 {
+        let input_ok = match self.input {
+            AlignInput::Plane => true,
+            AlignInput::BoresightDepth { sensor } => {
+                let (rows, cols) = sensor.dims();
+                matches!(sensor, SensorGrid::Pinhole { .. })
+                    && sensor.is_valid()
+                    && self.plane_h > 0
+                    && self.plane_w > 0
+                    && rows % self.plane_h == 0
+                    && cols % self.plane_w == 0
+            }
+        };
+        if self.plane < 3 && levels_ok && input_ok && self.plane_h <= 4096 && self.plane_w <= 4096 {
             Ok(())
         } else {
             Err(Error::InvalidConfig)
         }
     }
 
-    /// Floats of storage [`Aligner::new`] needs.
+    /// Floats of storage [`Aligner::new`] needs (two planes more for the boresight depth
+    /// maps of [`AlignInput::BoresightDepth`]).
     pub fn storage_len(&self) -> usize {
-        BUFFERS * self.plane_h * self.plane_w
+        let extra = match self.input {
+            AlignInput::Plane => 0,
+            AlignInput::BoresightDepth { .. } => 2,
+        };
+        (BUFFERS + extra) * self.plane_h * self.plane_w
+    }
+
+    /// The metadata name of the input: `plane` or `boresight_depth`.
+    pub const fn input_name(&self) -> &'static str {
+        match self.input {
+            AlignInput::Plane => "plane",
+            AlignInput::BoresightDepth { .. } => "boresight_depth",
+        }
     }
 
     /// Parses the model's `lidarpose.align_levels`, `cell x steps` per level, coarse to
@@ -144,6 +194,21 @@ impl<B: AsMut<[f32]>> Aligner<B> {
         let a = older.get(range.clone()).ok_or(Error::BufferSize)?;
         let n = newer.get(range).ok_or(Error::BufferSize)?;
         let storage = self.storage.as_mut();
+        let (a, n, storage) = match self.cfg.input {
+            AlignInput::Plane => (a, n, storage),
+            AlignInput::BoresightDepth { sensor } => {
+                let (depth, rest) = storage
+                    .split_at_mut_checked(2 * plane)
+                    .ok_or(Error::BufferSize)?;
+                let (da, dn) = depth.split_at_mut(plane);
+                boresight_depth(&sensor, h, w, a, da)?;
+                boresight_depth(&sensor, h, w, n, dn)?;
+                (&*da, &*dn, rest)
+            }
+        };
+        if storage.len() < BUFFERS * plane {
+            return Err(Error::BufferSize);
+        }
         let (pooled, rest) = storage.split_at_mut(4 * plane);
         let (pa, rest_p) = pooled.split_at_mut(plane);
         let (pma, rest_p) = rest_p.split_at_mut(plane);
@@ -202,4 +267,42 @@ impl<B: AsMut<[f32]>> Aligner<B> {
             Err(Error::NonFinite)
         }
     }
+}
+
+/// The boresight depth `z = r · cos e` of a range image `range` (`h × w`, binned from the
+/// pinhole grid `sensor`) into `out`: `cos e = 1 / √(1 + x² + y²)` at each pixel's centre,
+/// `(x, y)` its direction's tangents. Empty pixels (0) stay 0.
+fn boresight_depth(
+    sensor: &SensorGrid,
+    h: usize,
+    w: usize,
+    range: &[f32],
+    out: &mut [f32],
+) -> Result<(), Error> {
+    let SensorGrid::Pinhole {
+        width,
+        height,
+        focal,
+    } = *sensor
+    else {
+        return Err(Error::InvalidConfig);
+    };
+    if range.len() != h * w || out.len() != h * w || h == 0 || w == 0 {
+        return Err(Error::BufferSize);
+    }
+    // A plane pixel spans `width / w` sensor columns and `height / h` rows.
+    let (cu, cv) = (f32::from(width) / w as f32, f32::from(height) / h as f32);
+    let (half_u, half_v) = (0.5 * f32::from(width), 0.5 * f32::from(height));
+    for (r, (src, dst)) in range
+        .chunks_exact(w)
+        .zip(out.chunks_exact_mut(w))
+        .enumerate()
+    {
+        let y = ((r as f32 + 0.5) * cv - half_v) / focal[1];
+        for (c, (s, d)) in src.iter().zip(dst.iter_mut()).enumerate() {
+            let x = ((c as f32 + 0.5) * cu - half_u) / focal[0];
+            *d = *s / libm::sqrtf(1.0 + x * x + y * y);
+        }
+    }
+    Ok(())
 }

@@ -60,6 +60,10 @@ pub enum Status {
     /// Every one of the process's 64 per-handle frame arenas (`MAX_ARENAS`) is held by a live
     /// handle: free one first (nothing was created).
     TooManyHandles = 19,
+    /// The model's input modality (`lidarpose.modality`: depth projections or range, slope
+    /// and elevation images) differs from the configuration's (nothing was created; the
+    /// detail names both).
+    ModalityMismatch = 20,
 }
 
 impl From<Error> for Status {
@@ -84,6 +88,7 @@ impl From<Error> for Status {
             Error::ModelDigestMismatch => Status::ModelDigestMismatch,
             Error::TimeJump => Status::TimeJump,
             Error::TooManyHandles => Status::TooManyHandles,
+            Error::ModalityMismatch => Status::ModalityMismatch,
         }
     }
 }

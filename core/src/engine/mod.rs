@@ -91,6 +91,15 @@ fn read_model(path: &Path) -> Result<Vec<u8>, InitError> {
     })
 }
 
+/// The input modality the model file at `path` declares (`lidarpose.modality`: `depth` or
+/// `rse`; `depth` for a model that has none), read from its metadata without building the
+/// network: for a caller that picks the projection of a model it is handed
+/// ([`crate::profile::Sensor::engine_config_for`]).
+pub fn declared_modality(path: impl AsRef<Path>) -> Result<std::string::String, InitError> {
+    let proto = model::decode(&read_model(path.as_ref())?)?;
+    Ok(model::metadata(&proto, "modality").unwrap_or_else(|| "depth".into()))
+}
+
 /// The file at `path` checked against `expected` and decoded; its bytes are freed on return.
 fn read_and_decode(
     path: &Path,

@@ -12,9 +12,10 @@ use tract_onnx::tract_hir::infer::Factoid;
 use tract_onnx::tract_hir::internal::DimLike;
 
 use super::InitError;
-use crate::align::{AlignConfig, FEATURES as ALIGN_FEATURES};
+use crate::align::{AlignConfig, AlignInput, FEATURES as ALIGN_FEATURES};
 use crate::error::Error;
-use crate::projection::{Normalization, ProjectionConfig};
+use crate::projection::{Modality, Normalization, ProjectionConfig};
+use crate::refine::grid::SensorGrid;
 use sha2::{Digest, Sha256};
 
 /// The contract version this engine implements (`lidarpose.contract`): 2 adds the `align`
@@ -74,6 +75,15 @@ pub(crate) fn decode(bytes: &[u8]) -> Result<ModelProto, InitError> {
     ModelProto::decode(bytes).map_err(|e| unreadable(format!("not a readable ONNX model: {e}")))
 }
 
+/// The value of `lidarpose.<key>` in the model's metadata_props, if it has one.
+pub(crate) fn metadata(proto: &ModelProto, key: &str) -> Option<String> {
+    proto
+        .metadata_props
+        .iter()
+        .find(|e| e.key.strip_prefix("lidarpose.") == Some(key))
+        .map(|e| e.value.clone())
+}
+
 /// Parses, validates and optimizes the decoded model for `projection`. The protobuf is
 /// dropped as soon as tract's graph holds its weights, before the graph is typed and
 /// optimized (the optimizer's packed weights are the other copy at that peak).
@@ -108,6 +118,7 @@ pub(crate) fn load(
             "contract version {contract}, this engine loads {SUPPORTED_CONTRACTS:?}"
         )));
     }
+    check_modality(&props, projection)?;
     check_projection(&meta, projection)?;
     let translation_scale = match (
         meta("translation_scale")?.as_str(),
@@ -298,11 +309,24 @@ fn align_config(
             "lidarpose.align_levels is {levels_text:?}, not cell x steps per level (\"4x1,2x1,1x2\")"
         ))
     })?;
+    // `lidarpose.align_input` (`plane` where a model made before issue #21 has none).
+    let input_text = meta("align_input").unwrap_or_else(|_| "plane".into());
+    let input = match (input_text.trim(), p.modality) {
+        ("plane", _) => AlignInput::Plane,
+        ("boresight_depth", Modality::Rse { sensor }) => AlignInput::BoresightDepth { sensor },
+        (other, m) => {
+            return Err(mismatch(format!(
+                "lidarpose.align_input is {other:?}: not plane, or boresight_depth of an rse model (the configuration is {})",
+                m.name()
+            )))
+        }
+    };
     let cfg = AlignConfig {
         plane,
         plane_h: p.plane_h,
         plane_w: p.plane_w,
         levels,
+        input,
     };
     cfg.validate().map_err(|_| {
         mismatch(format!(
@@ -311,6 +335,67 @@ fn align_config(
         ))
     })?;
     Ok(cfg)
+}
+
+/// The model's input modality, `lidarpose.modality` (`depth` where a model made before
+/// issue #21 has none), must be the configuration's, and an `rse` model's sensor grid
+/// (`lidarpose.rse_sensor`, columns x rows, and `lidarpose.rse_focal`, pixels) its grid.
+fn check_modality(
+    props: &std::collections::BTreeMap<String, String>,
+    p: &ProjectionConfig,
+) -> Result<(), InitError> {
+    let model = props.get("modality").map_or("depth", String::as_str);
+    if model != p.modality.name() {
+        return Err(InitError::new(
+            Error::ModalityMismatch,
+            format!(
+                "the model's modality (lidarpose.modality) is {model}, the configuration's is {}",
+                p.modality.name()
+            ),
+        ));
+    }
+    let Modality::Rse {
+        sensor:
+            SensorGrid::Pinhole {
+                width,
+                height,
+                focal,
+            },
+    } = p.modality
+    else {
+        return Ok(());
+    };
+    let get = |key: &str| {
+        props
+            .get(key)
+            .cloned()
+            .ok_or_else(|| mismatch(format!("metadata_props has no lidarpose.{key}")))
+    };
+    let sensor = get("rse_sensor")?;
+    if sensor.trim() != format!("{width}x{height}") {
+        return Err(mismatch(format!(
+            "lidarpose.rse_sensor is {sensor}, the configuration's flash grid is {width}x{height}"
+        )));
+    }
+    let focal_text = get("rse_focal")?;
+    let parsed: Option<Vec<f32>> = parse_list(&focal_text);
+    if parsed.as_deref() != Some(&focal[..]) {
+        return Err(mismatch(format!(
+            "lidarpose.rse_focal is {focal_text}, the configuration's flash grid has {focal:?}"
+        )));
+    }
+    Ok(())
+}
+
+/// A list of numbers written `[a, b, ...]`, each read at f32 precision (metadata is written
+/// from f32 values).
+fn parse_list(text: &str) -> Option<Vec<f32>> {
+    text.trim()
+        .trim_start_matches('[')
+        .trim_end_matches(']')
+        .split(',')
+        .map(|c| c.trim().parse::<f64>().ok().map(|v| v as f32))
+        .collect()
 }
 
 /// Every projection field the images depend on must equal the model's metadata.
@@ -342,13 +427,7 @@ fn check_projection(
     int("depth_cells", p.depth_cells)?;
     real("q_f", p.q_f)?;
     let centre = meta("centre")?;
-    let parsed: Option<Vec<f32>> = centre
-        .trim()
-        .trim_start_matches('[')
-        .trim_end_matches(']')
-        .split(',')
-        .map(|c| c.trim().parse::<f64>().ok().map(|v| v as f32))
-        .collect();
+    let parsed = parse_list(&centre);
     if parsed.as_deref() != Some(&p.centre[..]) {
         return Err(mismatch(format!(
             "lidarpose.centre is {centre}, the projection has {:?}",

@@ -48,6 +48,7 @@
 //! row-major, `W` columns. The pair `I_{k-1,k}` is I_{k-1} above I_k (`6H × W`).
 
 use crate::error::Error;
+use crate::refine::grid::{SensorGrid, CELL_FLOATS};
 
 /// The largest plane side and depth extent accepted, in cells.
 pub const MAX_PLANE_SIDE: usize = 4096;
@@ -76,6 +77,35 @@ pub enum Normalization {
     },
 }
 
+/// What a frame image holds: the model's `lidarpose.modality` (issue #21). The pair layout
+/// (three planes of `H × W` per frame, I_{k-1} above I_k) is the same for both, so the
+/// alignment of plane 0, the network and everything after it do not depend on it.
+#[derive(Copy, Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Modality {
+    /// `depth`: the orthographic depth projections onto XY, XZ and YZ (eq. 4–6, §3.4).
+    Depth,
+    /// `rse`: the flash LiDAR's range, slope and elevation images (§3.1, Table 4), made
+    /// from the points on the sensor's own pinhole grid and binned to `H × W`
+    /// ([`crate::projection::rse`]). The window fields (`depth_cells`, `q_f`, `centre`,
+    /// `quantize_depth`) do not enter these images.
+    Rse {
+        /// The flash LiDAR's pinhole grid; its rows and columns must be multiples of
+        /// `plane_h` and `plane_w`.
+        sensor: SensorGrid,
+    },
+}
+
+impl Modality {
+    /// The metadata name: `depth` or `rse`.
+    pub const fn name(&self) -> &'static str {
+        match self {
+            Modality::Depth => "depth",
+            Modality::Rse { .. } => "rse",
+        }
+    }
+}
+
 /// Everything that decides the projected images. It goes into the model metadata: a model is
 /// only valid for the configuration it was trained with.
 #[derive(Copy, Clone, Debug, PartialEq)]
@@ -98,6 +128,8 @@ pub struct ProjectionConfig {
     /// Capacity, 1 to [`MAX_POINTS`]: points past this index in a scan are counted as over
     /// capacity and ignored.
     pub max_points: usize,
+    /// What the frame images hold (depth projections, or range, slope and elevation).
+    pub modality: Modality,
 }
 
 impl Default for ProjectionConfig {
@@ -112,6 +144,7 @@ impl Default for ProjectionConfig {
             normalization: Normalization::Metric,
             quantize_depth: true,
             max_points: 131_072,
+            modality: Modality::Depth,
         }
     }
 }
@@ -128,7 +161,21 @@ impl ProjectionConfig {
             Normalization::RangeScaled { hysteresis } => (0.0..1.0).contains(&hysteresis),
         };
         let cap_ok = (1..=MAX_POINTS).contains(&self.max_points);
-        if sides && q_ok && centre_ok && norm_ok && cap_ok {
+        let modality_ok = match self.modality {
+            Modality::Depth => true,
+            // A flash LiDAR's grid that bins exactly into the planes.
+            Modality::Rse { sensor } => {
+                let (rows, cols) = sensor.dims();
+                matches!(sensor, SensorGrid::Pinhole { .. })
+                    && sensor.is_valid()
+                    && rows <= MAX_PLANE_SIDE
+                    && cols <= MAX_PLANE_SIDE
+                    && sides
+                    && rows % self.plane_h == 0
+                    && cols % self.plane_w == 0
+            }
+        };
+        if sides && q_ok && centre_ok && norm_ok && cap_ok && modality_ok {
             Ok(())
         } else {
             Err(Error::InvalidConfig)
@@ -159,8 +206,18 @@ impl ProjectionConfig {
         }
     }
 
-    /// Length of the storage a [`crate::projection::Projector`] needs, in `f32`s.
-    pub const fn storage_len(&self) -> usize {
-        self.ring_slots() * self.frame_len()
+    /// Floats of the organized scan the `rse` modality builds each scan on (the sensor's
+    /// cells × [`CELL_FLOATS`]; 0 for `depth`).
+    pub fn scratch_len(&self) -> usize {
+        match self.modality {
+            Modality::Depth => 0,
+            Modality::Rse { sensor } => sensor.cells() * CELL_FLOATS,
+        }
+    }
+
+    /// Length of the storage a [`crate::projection::Projector`] needs, in `f32`s: the ring
+    /// of frame images, then the scratch of [`ProjectionConfig::scratch_len`].
+    pub fn storage_len(&self) -> usize {
+        self.ring_slots() * self.frame_len() + self.scratch_len()
     }
 }

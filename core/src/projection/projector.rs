@@ -22,8 +22,9 @@
 //! keeps the last good scan as the older frame, so the next good scan pairs with it; only
 //! the pair view of the previous call is withdrawn (its slot was reused).
 
-use super::config::{Normalization, ProjectionConfig};
+use super::config::{Modality, Normalization, ProjectionConfig};
 use super::kernel::{project_frame, FrameStats};
+use super::rse;
 use super::scale::{median_range, SCALE_SAMPLES};
 use crate::error::Error;
 
@@ -204,7 +205,12 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Projector<B> {
         let a = first_free.ok_or(Error::BufferSize)?;
         // Slot `a` may hold the newer frame of the served pair: withdraw that view first.
         self.pair = None;
-        let mut stats = project_frame(&cfg, points, pair_scale, self.slot_mut(a)?)?;
+        // The `rse` modality organizes the scan once; each image is then made from it.
+        let organized = match cfg.modality {
+            Modality::Depth => None,
+            Modality::Rse { .. } => Some(rse::organize(&cfg, points, self.scratch_mut()?)?),
+        };
+        let mut stats = self.render(a, points, pair_scale, organized)?;
         stats.input = counted.input;
         stats.over_capacity = counted.over_capacity;
         self.last_stats = stats;
@@ -219,7 +225,7 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Projector<B> {
         let mut reprojected = false;
         if own_scale != pair_scale {
             if let Some(b) = second_free {
-                let own = project_frame(&cfg, points, own_scale, self.slot_mut(b)?)?;
+                let own = self.render(b, points, own_scale, organized)?;
                 if own.used > 0 {
                     carried = Slot {
                         index: b,
@@ -233,7 +239,7 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Projector<B> {
         {
             if let Some(b) = second_free {
                 // The same work as a scale step, into the spare slot; nothing reads it.
-                project_frame(&cfg, points, own_scale, self.slot_mut(b)?)?;
+                self.render(b, points, own_scale, organized)?;
             }
         }
         self.pair = previous.map(|p| (p.index, a, pair_scale));
@@ -246,6 +252,41 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Projector<B> {
             reprojected,
             pair_ready: previous.is_some(),
         })
+    }
+
+    /// The frame image of `points` at `scale` into slot `index`: the depth projection, or
+    /// the `rse` images of the scan `organized` into the scratch ([`rse::organize`]).
+    fn render(
+        &mut self,
+        index: usize,
+        points: &[[f32; 3]],
+        scale: f32,
+        organized: Option<FrameStats>,
+    ) -> Result<FrameStats, Error> {
+        let cfg = self.cfg;
+        let Some(mut stats) = organized else {
+            return project_frame(&cfg, points, scale, self.slot_mut(index)?);
+        };
+        let len = cfg.frame_len();
+        let (ring, scratch) = self
+            .storage
+            .as_mut()
+            .split_at_mut_checked(cfg.ring_slots() * len)
+            .ok_or(Error::BufferSize)?;
+        let image = ring
+            .get_mut(index * len..(index + 1) * len)
+            .ok_or(Error::BufferSize)?;
+        rse::images(&cfg, scratch, scale, image, &mut stats)?;
+        Ok(stats)
+    }
+
+    /// The scratch after the ring (the `rse` modality's organized scan).
+    fn scratch_mut(&mut self) -> Result<&mut [f32], Error> {
+        let start = self.cfg.ring_slots() * self.cfg.frame_len();
+        self.storage
+            .as_mut()
+            .get_mut(start..)
+            .ok_or(Error::BufferSize)
     }
 
     fn slot(&self, index: usize) -> Option<&[f32]> {

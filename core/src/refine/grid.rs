@@ -252,15 +252,38 @@ pub fn build(
     grid: &mut [f32],
     sweep: Option<&super::deskew::SweepMotion>,
 ) -> usize {
+    build_counted(sensor, points, grid, sweep).filled
+}
+
+/// What [`build_counted`] did with the points.
+#[derive(Copy, Clone, Debug, Default, PartialEq, Eq)]
+pub struct BuildCounts {
+    /// Cells that hold a point.
+    pub filled: usize,
+    /// Finite points that fell on the grid (a cell keeps the nearest of those that share it).
+    pub landed: usize,
+    /// Points with a NaN or infinite coordinate.
+    pub non_finite: usize,
+}
+
+/// [`build`], with the counts of the points: those that landed and those that were not
+/// finite (the rest were finite and fell off the grid).
+pub fn build_counted(
+    sensor: &SensorGrid,
+    points: &[[f32; 3]],
+    grid: &mut [f32],
+    sweep: Option<&super::deskew::SweepMotion>,
+) -> BuildCounts {
     grid.fill(f32::NAN);
     let (rows, cols) = sensor.dims();
     let cells = rows * cols;
     let (xyz, normals) = grid.split_at_mut(grid.len().min(3 * cells));
     let (xs, rest) = xyz.split_at_mut(xyz.len().min(cells));
     let (ys, zs) = rest.split_at_mut(rest.len().min(cells));
-    let mut filled = 0;
+    let mut counts = BuildCounts::default();
     for &p in points {
         if !p.iter().all(|v| v.is_finite()) {
+            counts.non_finite += 1;
             continue;
         }
         let p = sweep.map_or(p, |m| m.apply(p));
@@ -271,9 +294,10 @@ pub fn build(
         let (Some(x), Some(y), Some(z)) = (xs.get_mut(i), ys.get_mut(i), zs.get_mut(i)) else {
             continue;
         };
+        counts.landed += 1;
         let empty = x.is_nan();
         if empty || norm2(p) < *x * *x + *y * *y + *z * *z {
-            filled += usize::from(empty);
+            counts.filled += usize::from(empty);
             (*x, *y, *z) = (p[0], p[1], p[2]);
         }
     }
@@ -319,5 +343,5 @@ pub fn build(
             }
         }
     }
-    filled
+    counts
 }

@@ -231,10 +231,13 @@ pub fn projection_alignment(
     profile: lidarpose_core::profile::Sensor,
     projection: lidarpose_core::ProjectionConfig,
 ) -> Option<lidarpose_core::align::AlignConfig> {
-    let a = lidarpose_core::align::AlignConfig {
-        plane_h: projection.plane_h,
-        plane_w: projection.plane_w,
-        ..profile.alignment()
-    };
+    // An `rse` projection's alignment turns its range image into the boresight depth.
+    let a = profile
+        .rse_alignment(&projection)
+        .unwrap_or(lidarpose_core::align::AlignConfig {
+            plane_h: projection.plane_h,
+            plane_w: projection.plane_w,
+            ..profile.alignment()
+        });
     a.validate().is_ok().then_some(a)
 }

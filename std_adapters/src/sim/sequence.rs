@@ -25,8 +25,9 @@ use super::trajectory::Trajectory;
 use crate::io::IoError;
 use crate::io::{KittiCalib, KittiSequenceWriter, SequenceMcapWriter, TumWriter};
 use lidarpose_core::align::{AlignConfig, Aligner, FEATURES as ALIGN_FEATURES};
+use lidarpose_core::refine::grid::SensorGrid;
 use lidarpose_core::{
-    Error as CoreError, Normalization, ProjectionConfig, Projector, RelativePose,
+    Error as CoreError, Modality, Normalization, ProjectionConfig, Projector, RelativePose,
 };
 use nalgebra::Isometry3;
 use npyz::WriterBuilder;
@@ -327,7 +328,8 @@ pub fn projection_json(cfg: &ProjectionConfig) -> serde_json::Value {
         Normalization::Metric => ("metric", 0.0),
         Normalization::RangeScaled { hysteresis } => ("range_scaled", hysteresis),
     };
-    serde_json::json!({
+    let mut json = serde_json::json!({
+        "modality": cfg.modality.name(),
         "plane_h": cfg.plane_h,
         "plane_w": cfg.plane_w,
         "depth_cells": cfg.depth_cells,
@@ -337,5 +339,20 @@ pub fn projection_json(cfg: &ProjectionConfig) -> serde_json::Value {
         "hysteresis": hysteresis,
         "quantize_depth": cfg.quantize_depth,
         "max_points": cfg.max_points,
-    })
+    });
+    // The `rse` images' flash grid: columns x rows and the focal lengths (the model's
+    // `lidarpose.rse_sensor` and `lidarpose.rse_focal`).
+    if let Modality::Rse {
+        sensor:
+            SensorGrid::Pinhole {
+                width,
+                height,
+                focal,
+            },
+    } = cfg.modality
+    {
+        json["rse_sensor"] = serde_json::json!([width, height]);
+        json["rse_focal"] = serde_json::json!(focal);
+    }
+    json
 }

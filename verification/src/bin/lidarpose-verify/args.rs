@@ -108,8 +108,12 @@ impl RefineArgs {
 
     /// The scenario's rows with the overrides applied.
     pub fn rows(&self, sc: Scenario) -> Vec<RowSpec> {
-        shipped_rows(sc)
-            .into_iter()
+        self.patched(shipped_rows(sc))
+    }
+
+    /// `rows` with the overrides applied.
+    pub fn patched(&self, rows: Vec<RowSpec>) -> Vec<RowSpec> {
+        rows.into_iter()
             .map(|mut row| {
                 row.kind = match row.kind {
                     RowKind::Network(r) => RowKind::Network(r.map(|r| {

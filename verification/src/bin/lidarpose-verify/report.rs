@@ -7,7 +7,7 @@ use lidarpose_std::sim::dataset::Split;
 use lidarpose_std::sim::scenario::SCENARIOS;
 use lidarpose_std::sim::Scenario;
 use lidarpose_verify::report;
-use lidarpose_verify::run::split_descents;
+use lidarpose_verify::run::{rse_rows, split_descents};
 use std::path::{Path, PathBuf};
 
 /// Options of `report`.
@@ -22,6 +22,10 @@ pub struct ReportArgs {
     /// The split: test (what is reported) or val (for choosing settings).
     #[arg(long, value_enum, default_value = "test")]
     split: SplitArg,
+    /// Add the rows of the paper's range, slope and elevation modality (models/flight_rse.onnx,
+    /// alone and refined) where the scenario has it (issue #21: the lunar flash).
+    #[arg(long)]
+    rse: bool,
     #[command(flatten)]
     refine: RefineArgs,
 }
@@ -46,6 +50,7 @@ pub fn run(models: &Path, args: ReportArgs) -> Result<(), Failure> {
         out,
         scenario,
         split,
+        rse,
         refine,
     } = args;
     let scenarios: Vec<Scenario> = if scenario.is_empty() {
@@ -59,10 +64,12 @@ pub fn run(models: &Path, args: ReportArgs) -> Result<(), Failure> {
     for sc in scenarios {
         let n = split_descents(sc, split).len();
         let progress = progress_bar(n as u64, &format!("{} {} split", sc.name(), split.name()));
-        let r = report::scenario_report(models, sc, &refine.rows(sc), split, &out, &|| {
-            progress.inc(1)
-        })
-        .map_err(setup)?;
+        let mut rows = refine.rows(sc);
+        if rse {
+            rows.extend(refine.patched(rse_rows(sc)));
+        }
+        let r = report::scenario_report(models, sc, &rows, split, &out, &|| progress.inc(1))
+            .map_err(setup)?;
         progress.finish_and_clear();
         reports.push(r);
     }

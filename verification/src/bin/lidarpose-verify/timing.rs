@@ -53,13 +53,17 @@ pub struct ChildArgs {
     scenario: Scenario,
 }
 
-/// The engine configuration of a scenario's sensor profile, refinement on (shipped) or off.
-fn config(sc: Scenario, no_refine: bool) -> EngineConfig {
-    let mut cfg = sc.profile().engine_config();
+/// The engine configuration of a scenario's sensor profile for `model` (the projection of
+/// the modality it declares), refinement on (shipped) or off.
+fn config(sc: Scenario, model: &Path, no_refine: bool) -> Result<EngineConfig, Failure> {
+    let mut cfg = sc
+        .profile()
+        .engine_config_for(model)
+        .map_err(|e| setup(format!("{}: {e}", model.display())))?;
     if no_refine {
         cfg.refine = RefineConfig::off(cfg.refine.sensor);
     }
-    cfg
+    Ok(cfg)
 }
 
 /// The instruction budget of a model (and refinement setting) from verification/budgets.json.
@@ -127,7 +131,7 @@ fn wall(
     model: &Path,
     scans: &[Vec<[f32; 3]>],
 ) -> Result<(), Failure> {
-    let mut engine = Engine::from_path(model, config(sc, args.no_refine))
+    let mut engine = Engine::from_path(model, config(sc, model, args.no_refine)?)
         .map_err(|e| setup(format!("{}: {e}", model.display())))?;
     let period = engine.config().frame_period_ns;
     let steps = timing::run_frames(&mut engine, scans, period).map_err(setup)?;
@@ -247,7 +251,8 @@ fn print_instructions(model: &Path, r: &InstructionReport, budget: u64) {
 /// Runs `timing-child`: the scans through the engine, one `measured_frame` per scan.
 pub fn child(args: ChildArgs) -> Result<(), Failure> {
     let scans = timing::read_scans(&args.scans).map_err(setup)?;
-    let mut engine = Engine::from_path(&args.model, config(args.scenario, args.no_refine))
+    let cfg = config(args.scenario, &args.model, args.no_refine)?;
+    let mut engine = Engine::from_path(&args.model, cfg)
         .map_err(|e| setup(format!("{}: {e}", args.model.display())))?;
     let period = engine.config().frame_period_ns;
     timing::run_frames(&mut engine, &scans, period).map_err(setup)?;
