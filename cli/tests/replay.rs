@@ -88,6 +88,45 @@ fn replay_of_kitti_and_mcap_agree_and_a_truncated_mcap_keeps_its_outputs() {
         assert!(a.rotation.angle_to(&b.rotation) < 1e-9);
     }
 
+    // The range, slope and elevation model through the same command (issue #21): it declares
+    // its modality, and the replay makes its images; refined, as close to the truth as the
+    // depth model (the model card's Table 4 section has the test-split figures).
+    let rse_model = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/flight_rse.onnx");
+    let rse = root.join("rse");
+    let (ok, text) = lidarpose(&[
+        "replay",
+        "--input",
+        &s(&sim),
+        "--model",
+        &s(&rse_model),
+        "--out",
+        &s(&rse),
+    ]);
+    assert!(ok, "{text}");
+    let r = metrics(&rse);
+    assert_eq!(r["scans"], a["scans"]);
+    let (t_rse, t_depth) = (
+        r["accuracy"]["t_error_pct"].as_f64().unwrap(),
+        a["accuracy"]["t_error_pct"].as_f64().unwrap(),
+    );
+    assert!(
+        t_rse < 2.0 * t_depth.max(0.05),
+        "rse {t_rse} %, depth {t_depth} %"
+    );
+    // On a spinning sensor's profile the rse model is refused, naming the modality.
+    let (ok, text) = lidarpose(&[
+        "replay",
+        "--input",
+        &s(&sim),
+        "--sensor",
+        "vlp16",
+        "--model",
+        &s(&rse_model),
+        "--out",
+        &s(&root.join("rse_vlp16")),
+    ]);
+    assert!(!ok && text.contains("modality"), "{text}");
+
     // The recording cut at 60 %: an error naming the byte, and finished outputs before it.
     let bytes = std::fs::read(sim.join("sequence.mcap")).unwrap();
     let cut = root.join("cut.mcap");

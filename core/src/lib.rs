@@ -72,7 +72,7 @@ pub mod refine;
 pub mod so3;
 
 #[cfg(feature = "tract")]
-pub use engine::{declared_modality, Engine, EngineConfig, Estimate, InitError};
+pub use engine::{declared_input, DeclaredInput, Engine, EngineConfig, Estimate, InitError};
 pub use error::Error;
 pub use health::Health;
 pub use pose::{PoseAccumulator, RelativePose};

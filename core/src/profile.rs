@@ -214,7 +214,7 @@ impl Sensor {
 
     /// The alignment of the `rse` modality for the planes of `projection` (issue #21): the
     /// profile's pyramid on the range image (plane 0), turned into the boresight depth
-    /// first ([`AlignInput::BoresightDepth`]). `None` for a projection that is not `rse`.
+    /// first ([`AlignInput::OrthographicDepth`]). `None` for a projection that is not `rse`.
     pub fn rse_alignment(self, projection: &ProjectionConfig) -> Option<AlignConfig> {
         let Modality::Rse { sensor } = projection.modality else {
             return None;
@@ -223,7 +223,7 @@ impl Sensor {
             plane: 0,
             plane_h: projection.plane_h,
             plane_w: projection.plane_w,
-            input: AlignInput::BoresightDepth { sensor },
+            input: AlignInput::OrthographicDepth { sensor },
             ..self.alignment()
         })
     }
@@ -359,23 +359,36 @@ impl Sensor {
 impl Sensor {
     /// The engine configuration for the model file at `path`: [`Sensor::engine_config`],
     /// with [`Sensor::rse_projection`] where the model declares the `rse` modality
-    /// ([`crate::engine::declared_modality`]). A depth model and an RSE model then load
-    /// through the same call; an `rse` model on a profile without that projection is
-    /// refused (`ModalityMismatch`, naming both).
+    /// ([`crate::engine::declared_input`]), on the planes it declares where they bin the
+    /// flash grid (the `paper-rse` preset's 128 × 64 images; the flight model's are the
+    /// profile's 64 × 64). A depth model and an RSE model then load through the same call;
+    /// an `rse` model on a profile without that projection is refused (`ModalityMismatch`,
+    /// naming both). Every other field is then checked at init as for any model.
     pub fn engine_config_for(
         self,
         path: impl AsRef<std::path::Path>,
     ) -> Result<crate::engine::EngineConfig, crate::engine::InitError> {
         let mut cfg = self.engine_config();
-        let declared = crate::engine::declared_modality(path)?;
-        if declared == "rse" {
-            cfg.projection = self.rse_projection().ok_or_else(|| crate::engine::InitError {
+        let declared = crate::engine::declared_input(path)?;
+        if declared.modality == "rse" {
+            let mut rse = self.rse_projection().ok_or_else(|| crate::engine::InitError {
                 code: crate::error::Error::ModalityMismatch,
                 detail: std::format!(
                     "the model's modality (lidarpose.modality) is rse, and the {} profile has depth only",
                     self.name()
                 ),
             })?;
+            if let Some((plane_h, plane_w)) = declared.planes {
+                let sized = ProjectionConfig {
+                    plane_h,
+                    plane_w,
+                    ..rse
+                };
+                if sized.validate().is_ok() {
+                    rse = sized;
+                }
+            }
+            cfg.projection = rse;
         }
         Ok(cfg)
     }

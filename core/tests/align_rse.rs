@@ -1,5 +1,5 @@
 //! The direct alignment on the `rse` modality's range image (issue #21): turned into the
-//! boresight depth first (`AlignInput::BoresightDepth`), a sideways move of the flash LiDAR
+//! boresight depth first (`AlignInput::OrthographicDepth`), a sideways move of the flash LiDAR
 //! over rolling ground is a shift of the map and no change of its values, as on the depth
 //! projection's XY plane; on the raw range image the sensor-fixed `1 / cos e` bowl gets in
 //! the way.
@@ -63,7 +63,7 @@ fn features(input: AlignInput, projection: ProjectionConfig) -> [f32; 9] {
 }
 
 #[test]
-fn a_sideways_move_is_a_shift_of_the_boresight_depth_and_not_of_its_values() {
+fn a_sideways_move_is_a_shift_of_the_orthographic_depth_and_not_of_its_values() {
     let sensor = Sensor::FlashLunar.grid();
     let projection = ProjectionConfig {
         normalization: Normalization::Metric,
@@ -76,7 +76,7 @@ fn a_sideways_move_is_a_shift_of_the_boresight_depth_and_not_of_its_values() {
     };
     let want = 0.5 * focal[0] / 100.0;
     // Features: u_r, u_c, c, α, β, γ, rms, fraction, first rms.
-    let depth = features(AlignInput::BoresightDepth { sensor }, projection);
+    let depth = features(AlignInput::OrthographicDepth { sensor }, projection);
     let range = features(AlignInput::Plane, projection);
     eprintln!("want ±{want}; boresight depth {depth:?}; range {range:?}");
     let [u_r, u_c, c, alpha, beta, ..] = depth;
@@ -104,7 +104,7 @@ fn a_sideways_move_is_a_shift_of_the_boresight_depth_and_not_of_its_values() {
             .iter()
             .map(|&(cell, steps)| Level { cell, steps })
             .collect(),
-        input: AlignInput::BoresightDepth { sensor },
+        input: AlignInput::OrthographicDepth { sensor },
     };
     assert!(bad.validate().is_err());
 }

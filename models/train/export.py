@@ -73,7 +73,7 @@ def export(model, ck, out: Path):
         meta["lidarpose.align_plane"] = str(boresight_plane(p))
         meta["lidarpose.align_levels"] = align_levels(model.preset)
         # What the stage makes of the plane: the rse range image becomes the boresight depth.
-        meta["lidarpose.align_input"] = "boresight_depth" if meta["lidarpose.modality"] == "rse" else "plane"
+        meta["lidarpose.align_input"] = "orthographic_depth" if meta["lidarpose.modality"] == "rse" else "plane"
     for k, v in meta.items():
         entry = m.metadata_props.add()
         entry.key, entry.value = k, v

@@ -67,9 +67,14 @@ pub fn make_engine(
     model: Option<&PathBuf>,
     refine: &str,
 ) -> PyResult<lidarpose_core::Engine> {
-    let cfg = config(sensor, refine)?;
+    let mut cfg = config(sensor, refine)?;
     let made = py.detach(|| match model {
-        Some(path) => lidarpose_core::Engine::from_path(path, cfg),
+        // The projection of the modality the file declares (depth, or the flash LiDAR's
+        // range, slope and elevation images).
+        Some(path) => sensor.engine_config_for(path).and_then(|declared| {
+            cfg.projection = declared.projection;
+            lidarpose_core::Engine::from_path(path, cfg)
+        }),
         None => lidarpose_core::Engine::new(shipped_model(sensor), cfg),
     });
     made.map_err(|e| {

@@ -65,16 +65,22 @@ pub struct Level {
 pub enum AlignInput {
     /// `plane`: the plane's values as they are (a depth projection's boresight plane).
     Plane,
-    /// `boresight_depth`: the plane is the `rse` modality's range image on this flash
-    /// LiDAR's pinhole grid (binned to the plane), and each pixel is first turned into the
-    /// boresight depth `z = r · cos e`, with `e` the elevation of the pixel's centre
-    /// (issue #21). That map behaves as the depth projection's XY plane, which the model of
-    /// the fit assumes: a lateral move shifts it and keeps its values, a boresight move
-    /// offsets it, a tilt adds a ramp. The range image does not: its `1 / cos e` bowl stays
-    /// with the sensor while the ground moves under it (on the lunar training split the
-    /// alignment's linear readout of t_x then failed: normalized MSE 0.67 against the depth
-    /// plane's 0.07).
-    BoresightDepth {
+    /// `orthographic_depth`: the plane is the `rse` modality's range image on this flash
+    /// LiDAR's pinhole grid (binned to the plane), and it is first re-projected as the depth
+    /// projection's XY plane is made (issue #21): each pixel's return, `r` along its
+    /// centre's direction `(x, y, 1) / √(1 + x² + y²)`, is the point `(X, Y, z)`, and the
+    /// orthographic map holds `z` at the cell `(Y, X) · q + (H, W) / 2`, with `q = f / z̄`
+    /// the plane's focal length over the older frame's mean `z`, so that the frame fills the
+    /// plane at its mean depth (each cell looked up in the range image, see
+    /// `orthographic_depth`). The fit's model (a lateral move
+    /// shifts the map and keeps its values, a boresight move offsets it, a tilt adds a
+    /// ramp) holds on that map. It does not on the range image itself: a descent zooms it
+    /// (a 7.5 m step at 450 m moves its edge pixels by half a pixel, with no term in the
+    /// fit for it), and its `1 / cos e` bowl stays with the sensor while the ground moves.
+    /// On the lunar training split, the alignment on the range image, or on `r · cos e`
+    /// per pixel, left the linear readout's normalized MSE at 0.66–0.67 for t_x and
+    /// 0.70 for the boresight turn, against the depth plane's 0.07 and 0.24.
+    OrthographicDepth {
         /// The flash LiDAR's grid (a pinhole grid whose sides are multiples of the plane's).
         sensor: SensorGrid,
     },
@@ -112,7 +118,7 @@ impl AlignConfig {
             });
         let input_ok = match self.input {
             AlignInput::Plane => true,
-            AlignInput::BoresightDepth { sensor } => {
+            AlignInput::OrthographicDepth { sensor } => {
                 let (rows, cols) = sensor.dims();
                 matches!(sensor, SensorGrid::Pinhole { .. })
                     && sensor.is_valid()
@@ -129,21 +135,21 @@ impl AlignConfig {
         }
     }
 
-    /// Floats of storage [`Aligner::new`] needs (two planes more for the boresight depth
-    /// maps of [`AlignInput::BoresightDepth`]).
+    /// Floats of storage [`Aligner::new`] needs (three planes more for the orthographic
+    /// depth maps of [`AlignInput::OrthographicDepth`] and their per-pixel depth).
     pub fn storage_len(&self) -> usize {
         let extra = match self.input {
             AlignInput::Plane => 0,
-            AlignInput::BoresightDepth { .. } => 2,
+            AlignInput::OrthographicDepth { .. } => 3,
         };
         (BUFFERS + extra) * self.plane_h * self.plane_w
     }
 
-    /// The metadata name of the input: `plane` or `boresight_depth`.
+    /// The metadata name of the input: `plane` or `orthographic_depth`.
     pub const fn input_name(&self) -> &'static str {
         match self.input {
             AlignInput::Plane => "plane",
-            AlignInput::BoresightDepth { .. } => "boresight_depth",
+            AlignInput::OrthographicDepth { .. } => "orthographic_depth",
         }
     }
 
@@ -196,13 +202,13 @@ impl<B: AsMut<[f32]>> Aligner<B> {
         let storage = self.storage.as_mut();
         let (a, n, storage) = match self.cfg.input {
             AlignInput::Plane => (a, n, storage),
-            AlignInput::BoresightDepth { sensor } => {
+            AlignInput::OrthographicDepth { sensor } => {
                 let (depth, rest) = storage
-                    .split_at_mut_checked(2 * plane)
+                    .split_at_mut_checked(3 * plane)
                     .ok_or(Error::BufferSize)?;
-                let (da, dn) = depth.split_at_mut(plane);
-                boresight_depth(&sensor, h, w, a, da)?;
-                boresight_depth(&sensor, h, w, n, dn)?;
+                let (da, rest_d) = depth.split_at_mut(plane);
+                let (dn, dz) = rest_d.split_at_mut(plane);
+                orthographic_depth(&sensor, (h, w), [a, n], [&mut *da, &mut *dn], dz)?;
                 (&*da, &*dn, rest)
             }
         };
@@ -269,15 +275,22 @@ impl<B: AsMut<[f32]>> Aligner<B> {
     }
 }
 
-/// The boresight depth `z = r · cos e` of a range image `range` (`h × w`, binned from the
-/// pinhole grid `sensor`) into `out`: `cos e = 1 / √(1 + x² + y²)` at each pixel's centre,
-/// `(x, y)` its direction's tangents. Empty pixels (0) stay 0.
-fn boresight_depth(
+/// The orthographic depth map ([`AlignInput::OrthographicDepth`]) of the range images
+/// `older` and `newer` (`h × w`, binned from the pinhole grid `sensor`) into `out_older` and
+/// `out_newer`, both at the scale `q = f / z̄` of the older frame's mean boresight depth
+/// `z̄`; `scratch` holds the per-pixel depth `z = r cos e` of one frame (`h · w` floats).
+///
+/// Each orthographic cell `c` (centred coordinates, pixels) is looked up, not splatted (a
+/// splat at one return per cell leaves a moiré of holes): the return seen there lies at the
+/// image pixel `c · z̄ / z` for its own depth `z`, so `z` is sampled bilinearly at `c`, then
+/// at `c · z̄ / z` twice more (a fixed-point iteration: the depth changes slowly across the
+/// image). A cell whose sample has no return around it, or falls off the image, is empty (0).
+fn orthographic_depth(
     sensor: &SensorGrid,
-    h: usize,
-    w: usize,
-    range: &[f32],
-    out: &mut [f32],
+    (h, w): (usize, usize),
+    [older, newer]: [&[f32]; 2],
+    [out_older, out_newer]: [&mut [f32]; 2],
+    scratch: &mut [f32],
 ) -> Result<(), Error> {
     let SensorGrid::Pinhole {
         width,
@@ -287,22 +300,115 @@ fn boresight_depth(
     else {
         return Err(Error::InvalidConfig);
     };
-    if range.len() != h * w || out.len() != h * w || h == 0 || w == 0 {
+    let n = h * w;
+    if older.len() != n
+        || newer.len() != n
+        || out_older.len() != n
+        || out_newer.len() != n
+        || scratch.len() != n
+    {
         return Err(Error::BufferSize);
     }
     // A plane pixel spans `width / w` sensor columns and `height / h` rows.
     let (cu, cv) = (f32::from(width) / w as f32, f32::from(height) / h as f32);
-    let (half_u, half_v) = (0.5 * f32::from(width), 0.5 * f32::from(height));
-    for (r, (src, dst)) in range
-        .chunks_exact(w)
-        .zip(out.chunks_exact_mut(w))
-        .enumerate()
-    {
-        let y = ((r as f32 + 0.5) * cv - half_v) / focal[1];
-        for (c, (s, d)) in src.iter().zip(dst.iter_mut()).enumerate() {
-            let x = ((c as f32 + 0.5) * cu - half_u) / focal[0];
-            *d = *s / libm::sqrtf(1.0 + x * x + y * y);
+    let (half_w, half_h) = (0.5 * w as f32, 0.5 * h as f32);
+    let mut mean_z = None;
+    for (src, dst) in [(older, out_older), (newer, out_newer)] {
+        // z = r cos e per pixel, cos e = 1 / √(1 + x² + y²) at the pixel's centre.
+        let (mut sum, mut count) = (0.0f32, 0u32);
+        for (i, (&range, z)) in src.iter().zip(scratch.iter_mut()).enumerate() {
+            let x = (((i % w) as f32 + 0.5) * cu - 0.5 * f32::from(width)) / focal[0];
+            let y = (((i / w) as f32 + 0.5) * cv - 0.5 * f32::from(height)) / focal[1];
+            *z = if range > 0.0 {
+                range / libm::sqrtf(1.0 + x * x + y * y)
+            } else {
+                0.0
+            };
+            if range > 0.0 {
+                sum += *z;
+                count += 1;
+            }
+        }
+        // The older frame's mean depth sets the scale of both maps.
+        let z_ref = *mean_z.get_or_insert(if count > 0 { sum / count as f32 } else { 0.0 });
+        dst.fill(0.0);
+        if z_ref <= 0.0 {
+            continue;
+        }
+        for (k, cell) in dst.iter_mut().enumerate() {
+            let (cx, cy) = ((k % w) as f32 + 0.5 - half_w, (k / w) as f32 + 0.5 - half_h);
+            let mut z = z_ref;
+            let mut found = None;
+            for _ in 0..3 {
+                let ratio = z_ref / z;
+                found = bilinear(scratch, (h, w), cy * ratio + half_h, cx * ratio + half_w);
+                match found {
+                    Some(v) => z = v,
+                    None => break,
+                }
+            }
+            *cell = found.unwrap_or(0.0);
         }
     }
     Ok(())
+}
+
+/// The bilinear sample of `map` (`h × w`, 0 where empty) at the continuous pixel position
+/// (`row`, `col`) (pixel centres at `i + 0.5`), over the neighbours that hold a value, their
+/// weights renormalized; `None` where none does or the position is off the map.
+fn bilinear(map: &[f32], (h, w): (usize, usize), row: f32, col: f32) -> Option<f32> {
+    let (r, c) = (row - 0.5, col - 0.5);
+    if !(r > -0.5 && c > -0.5 && r < h as f32 - 0.5 && c < w as f32 - 0.5) {
+        return None;
+    }
+    // ⌊v⌋ for v > −1 (both are over −0.5 here) by truncation, without a floor call.
+    let floor = |v: f32| ((v + 1.0) as i32 - 1) as f32;
+    let (r0, c0) = (floor(r), floor(c));
+    let (fr, fc) = (r - r0, c - c0);
+    // The common case: all four neighbours on the map and holding a value.
+    if r0 >= 0.0 && c0 >= 0.0 && (r0 as usize) + 1 < h && (c0 as usize) + 1 < w {
+        let i = r0 as usize * w + c0 as usize;
+        if let (Some(&[v00, v01]), Some(&[v10, v11])) = (
+            map.get(i..i + 2)
+                .and_then(|p| <&[f32; 2]>::try_from(p).ok()),
+            map.get(i + w..i + w + 2)
+                .and_then(|p| <&[f32; 2]>::try_from(p).ok()),
+        ) {
+            if v00 > 0.0 && v01 > 0.0 && v10 > 0.0 && v11 > 0.0 {
+                // The sums of the general path below, term by term in its order (the same
+                // bits).
+                let w = [
+                    (1.0 - fr) * (1.0 - fc),
+                    (1.0 - fr) * fc,
+                    fr * (1.0 - fc),
+                    fr * fc,
+                ];
+                let mut sum = 0.0f32;
+                let mut weight = 0.0f32;
+                for (wk, v) in w.iter().zip([v00, v01, v10, v11]) {
+                    sum += wk * v;
+                    weight += wk;
+                }
+                return (weight > 1e-6).then(|| sum / weight);
+            }
+        }
+    }
+    let (mut sum, mut weight) = (0.0f32, 0.0f32);
+    for (dr, wr) in [(0i32, 1.0 - fr), (1, fr)] {
+        for (dc, wc) in [(0i32, 1.0 - fc), (1, fc)] {
+            let (rr, cc) = (r0 as i32 + dr, c0 as i32 + dc);
+            if rr < 0 || cc < 0 || rr as usize >= h || cc as usize >= w {
+                continue;
+            }
+            let v = map
+                .get(rr as usize * w + cc as usize)
+                .copied()
+                .unwrap_or(0.0);
+            if v > 0.0 {
+                sum += wr * wc * v;
+                weight += wr * wc;
+            }
+        }
+    }
+    (weight > 1e-6).then(|| sum / weight)
 }

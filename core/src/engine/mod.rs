@@ -91,13 +91,25 @@ fn read_model(path: &Path) -> Result<Vec<u8>, InitError> {
     })
 }
 
-/// The input modality the model file at `path` declares (`lidarpose.modality`: `depth` or
-/// `rse`; `depth` for a model that has none), read from its metadata without building the
-/// network: for a caller that picks the projection of a model it is handed
-/// ([`crate::profile::Sensor::engine_config_for`]).
-pub fn declared_modality(path: impl AsRef<Path>) -> Result<std::string::String, InitError> {
+/// What a model file says of its input, read from its metadata without building the
+/// network ([`declared_input`]).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct DeclaredInput {
+    /// `lidarpose.modality`: `depth` or `rse` (`depth` for a model that has none).
+    pub modality: std::string::String,
+    /// `lidarpose.plane_h` and `lidarpose.plane_w`, where both are numbers.
+    pub planes: Option<(usize, usize)>,
+}
+
+/// What the model file at `path` declares of its input, for a caller that picks the
+/// projection of a model it is handed ([`crate::profile::Sensor::engine_config_for`]).
+pub fn declared_input(path: impl AsRef<Path>) -> Result<DeclaredInput, InitError> {
     let proto = model::decode(&read_model(path.as_ref())?)?;
-    Ok(model::metadata(&proto, "modality").unwrap_or_else(|| "depth".into()))
+    let number = |key| model::metadata(&proto, key).and_then(|v| v.trim().parse::<usize>().ok());
+    Ok(DeclaredInput {
+        modality: model::metadata(&proto, "modality").unwrap_or_else(|| "depth".into()),
+        planes: number("plane_h").zip(number("plane_w")),
+    })
 }
 
 /// The file at `path` checked against `expected` and decoded; its bytes are freed on return.

@@ -313,10 +313,10 @@ fn align_config(
     let input_text = meta("align_input").unwrap_or_else(|_| "plane".into());
     let input = match (input_text.trim(), p.modality) {
         ("plane", _) => AlignInput::Plane,
-        ("boresight_depth", Modality::Rse { sensor }) => AlignInput::BoresightDepth { sensor },
+        ("orthographic_depth", Modality::Rse { sensor }) => AlignInput::OrthographicDepth { sensor },
         (other, m) => {
             return Err(mismatch(format!(
-                "lidarpose.align_input is {other:?}: not plane, or boresight_depth of an rse model (the configuration is {})",
+                "lidarpose.align_input is {other:?}: not plane, or orthographic_depth of an rse model (the configuration is {})",
                 m.name()
             )))
         }

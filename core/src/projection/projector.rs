@@ -210,7 +210,7 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Projector<B> {
             Modality::Depth => None,
             Modality::Rse { .. } => Some(rse::organize(&cfg, points, self.scratch_mut()?)?),
         };
-        let mut stats = self.render(a, points, pair_scale, organized)?;
+        let mut stats = self.render(a, points, pair_scale, organized, None)?;
         stats.input = counted.input;
         stats.over_capacity = counted.over_capacity;
         self.last_stats = stats;
@@ -225,7 +225,7 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Projector<B> {
         let mut reprojected = false;
         if own_scale != pair_scale {
             if let Some(b) = second_free {
-                let own = self.render(b, points, own_scale, organized)?;
+                let own = self.render(b, points, own_scale, organized, Some(a))?;
                 if own.used > 0 {
                     carried = Slot {
                         index: b,
@@ -239,7 +239,7 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Projector<B> {
         {
             if let Some(b) = second_free {
                 // The same work as a scale step, into the spare slot; nothing reads it.
-                self.render(b, points, own_scale, organized)?;
+                self.render(b, points, own_scale, organized, Some(a))?;
             }
         }
         self.pair = previous.map(|p| (p.index, a, pair_scale));
@@ -255,13 +255,16 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Projector<B> {
     }
 
     /// The frame image of `points` at `scale` into slot `index`: the depth projection, or
-    /// the `rse` images of the scan `organized` into the scratch ([`rse::organize`]).
+    /// the `rse` images of the scan `organized` into the scratch ([`rse::organize`]); for
+    /// `rse`, `first` is the slot that already holds this scan's image at another scale, if
+    /// any, whose scale-free images are reused ([`rse::rescaled`]).
     fn render(
         &mut self,
         index: usize,
         points: &[[f32; 3]],
         scale: f32,
         organized: Option<FrameStats>,
+        first: Option<usize>,
     ) -> Result<FrameStats, Error> {
         let cfg = self.cfg;
         let Some(mut stats) = organized else {
@@ -273,10 +276,31 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Projector<B> {
             .as_mut()
             .split_at_mut_checked(cfg.ring_slots() * len)
             .ok_or(Error::BufferSize)?;
-        let image = ring
-            .get_mut(index * len..(index + 1) * len)
-            .ok_or(Error::BufferSize)?;
-        rse::images(&cfg, scratch, scale, image, &mut stats)?;
+        match first {
+            Some(from) if from != index => {
+                // Two distinct slots of the ring: split it between them.
+                let (lo, hi) = (from.min(index), from.max(index));
+                let (left, right) = ring
+                    .split_at_mut_checked(hi * len)
+                    .ok_or(Error::BufferSize)?;
+                let low = left
+                    .get_mut(lo * len..(lo + 1) * len)
+                    .ok_or(Error::BufferSize)?;
+                let high = right.get_mut(..len).ok_or(Error::BufferSize)?;
+                let (src, dst) = if from < index {
+                    (&*low, high)
+                } else {
+                    (&*high, low)
+                };
+                rse::rescaled(&cfg, scratch, scale, src, dst, &mut stats)?;
+            }
+            _ => {
+                let image = ring
+                    .get_mut(index * len..(index + 1) * len)
+                    .ok_or(Error::BufferSize)?;
+                rse::images(&cfg, scratch, scale, image, &mut stats)?;
+            }
+        }
         Ok(stats)
     }
 

@@ -199,6 +199,68 @@ pub(crate) fn images(
     Ok(())
 }
 
+/// [`images`] at another `scale` of the same organized scan, from its image `from` at the
+/// first scale: the slope and elevation images do not depend on the scale and are copied;
+/// the range image is made again (the same sums in the same order, so the frame is the one
+/// [`images`] would make). The projector's second image of a scan (a scale step, or the
+/// engine's constant-cost pass) costs a third of the first this way.
+pub(crate) fn rescaled(
+    cfg: &ProjectionConfig,
+    scratch: &[f32],
+    scale: f32,
+    from: &[f32],
+    image: &mut [f32],
+    stats: &mut FrameStats,
+) -> Result<(), Error> {
+    let sensor = sensor_of(cfg)?;
+    if image.len() != cfg.frame_len()
+        || from.len() != cfg.frame_len()
+        || scratch.len() != cfg.scratch_len()
+    {
+        return Err(Error::BufferSize);
+    }
+    image.copy_from_slice(from);
+    let (rows, cols) = sensor.dims();
+    let w = cfg.plane_w;
+    let (bin_r, bin_c) = (rows / cfg.plane_h, cols / w);
+    let planes = Planes::new(scratch, sensor.cells());
+    let range_img = image.get_mut(..cfg.plane_len()).ok_or(Error::BufferSize)?;
+    let inv_scale = 1.0 / scale;
+    let mut hits = 0u32;
+    for (o, px) in range_img.iter_mut().enumerate() {
+        let (br, bc) = (o / w, o % w);
+        let (mut sum, mut count) = (0.0f32, 0u32);
+        for r in br * bin_r..(br + 1) * bin_r {
+            for c in bc * bin_c..(bc + 1) * bin_c {
+                let Some(p) = planes.point(r * cols + c) else {
+                    continue;
+                };
+                let lateral = libm::sqrtf(p[0] * p[0] + p[1] * p[1]);
+                let range = libm::sqrtf(lateral * lateral + p[2] * p[2]);
+                if range <= 0.0 {
+                    continue;
+                }
+                sum += range * inv_scale;
+                count += 1;
+            }
+        }
+        *px = if count > 0 {
+            hits += 1;
+            grey(sum / count as f32)
+        } else {
+            0.0
+        };
+    }
+    // The copied images' hits are their pixels that hold a value.
+    let held = |k: usize| {
+        image
+            .get(k * cfg.plane_len()..(k + 1) * cfg.plane_len())
+            .map_or(0, |p| p.iter().filter(|&&v| v > 0.0).count() as u32)
+    };
+    stats.plane_hits = [hits, held(1), held(2)];
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -315,6 +377,29 @@ mod tests {
                 "{plane}"
             );
         }
+    }
+
+    #[test]
+    fn an_image_at_a_second_scale_is_the_one_made_directly() {
+        let cfg = ProjectionConfig {
+            normalization: Normalization::RangeScaled { hysteresis: 0.05 },
+            ..cfg(64, 64)
+        };
+        let pts = floor(0.2);
+        let mut scratch = std::vec![0.0; cfg.scratch_len()];
+        let organized = organize(&cfg, &pts, &mut scratch).unwrap();
+        let (mut first, mut direct, mut again) = (
+            std::vec![0.0; cfg.frame_len()],
+            std::vec![0.0; cfg.frame_len()],
+            std::vec![0.0; cfg.frame_len()],
+        );
+        let (mut s1, mut s2, mut s3) = (organized, organized, organized);
+        images(&cfg, &scratch, 100.0, &mut first, &mut s1).unwrap();
+        images(&cfg, &scratch, 103.7, &mut direct, &mut s2).unwrap();
+        rescaled(&cfg, &scratch, 103.7, &first, &mut again, &mut s3).unwrap();
+        assert_eq!(direct, again);
+        assert_eq!(s2, s3);
+        assert_ne!(first[..cfg.plane_len()], direct[..cfg.plane_len()]);
     }
 
     #[test]
