@@ -2,9 +2,10 @@
 //!
 //! LiDAR relative pose estimation for planetary landers after Chekakta et al., "Robust deep
 //! learning LiDAR-based pose estimation for autonomous space landers": a scan is projected
-//! onto three orthographic depth planes ([`projection`], eq. 4–6), a CNN-LSTM regresses the
-//! relative pose of eq. (1)–(3), [`so3`] makes its rotation proper, and [`pose`] accumulates
-//! it.
+//! onto three orthographic depth planes ([`projection`], eq. 4–6), or made into the flash
+//! LiDAR's range, slope and elevation images ([`projection::rse`], §3.1), a CNN-LSTM
+//! regresses the relative pose of eq. (1)–(3), [`so3`] makes its rotation proper, and
+//! [`pose`] accumulates it.
 //!
 //! * No allocation in the frame path: every buffer is handed in or sized at construction.
 //! * No panics: clippy's `unwrap_used`, `expect_used`, `indexing_slicing` and `panic` are

@@ -67,11 +67,26 @@ fn a_changed_model_fails_the_digest_check() {
     std::fs::remove_dir_all(&tmp).unwrap();
 }
 
+/// Whether an input set holds the rse modality's images (a set made before issue #21 names
+/// no modality: depth).
+fn is_rse(projection: &serde_json::Value) -> bool {
+    projection["modality"] == "rse"
+}
+
 #[test]
 fn golden_inputs_use_the_default_projection_of_their_scenario() {
     for (name, set) in manifest().inputs {
-        let want = projection_json(&scenario(&set.scenario).profile().projection());
-        assert_eq!(set.projection, want, "input set {name}");
+        let profile = scenario(&set.scenario).profile();
+        let mut got = set.projection.clone();
+        let want = if is_rse(&got) {
+            projection_json(&profile.rse_projection().expect("the scenario has rse"))
+        } else {
+            if let Some(fields) = got.as_object_mut() {
+                fields.entry("modality").or_insert("depth".into());
+            }
+            projection_json(&profile.projection())
+        };
+        assert_eq!(got, want, "input set {name}");
         assert_eq!(
             set.split, "test",
             "input set {name} must come from the test split"
@@ -90,7 +105,20 @@ fn golden_arrays_have_the_contract_shapes_and_a_chained_state() {
         let f = set.frames as u64;
         let image = read_npz(&dir.join("golden").join(&set.file), "image").unwrap();
         assert_eq!(image.shape, vec![f, 1, 6 * h, w], "{model} inputs");
-        assert!(image.data.iter().all(|v| (0.0..=1.0).contains(v)));
+        if is_rse(&set.projection) {
+            // Range over the pair scale (about 1, unbounded above), slope and elevation grey
+            // levels in [0, 1]; 0 where empty.
+            let plane = (h * w) as usize;
+            for (i, v) in image.data.iter().enumerate() {
+                let range = (i / plane) % 3 == 0;
+                assert!(
+                    v.is_finite() && *v >= 0.0 && (range || *v <= 1.0),
+                    "{model}: value {v} at {i}"
+                );
+            }
+        } else {
+            assert!(image.data.iter().all(|v| (0.0..=1.0).contains(v)));
+        }
         let out = dir.join("golden").join(&entry.outputs);
         let pose = read_npz(&out, "pose").unwrap();
         assert_eq!(pose.shape, vec![f, 12], "{model} pose");

@@ -77,9 +77,12 @@ pub enum AlignInput {
     /// ramp) holds on that map. It does not on the range image itself: a descent zooms it
     /// (a 7.5 m step at 450 m moves its edge pixels by half a pixel, with no term in the
     /// fit for it), and its `1 / cos e` bowl stays with the sensor while the ground moves.
-    /// On the lunar training split, the alignment on the range image, or on `r · cos e`
-    /// per pixel, left the linear readout's normalized MSE at 0.66–0.67 for t_x and
-    /// 0.70 for the boresight turn, against the depth plane's 0.07 and 0.24.
+    /// On the lunar training split the linear readout of the alignment's features (the
+    /// normalized MSE `train.py` prints) was 0.66–0.67 for t_x and 0.70–0.76 for the
+    /// boresight turn on the range image or on `r · cos e` per pixel, 0.26 and 0.57 on this
+    /// map splatted one return per cell, and 0.011 and 0.024 on it looked up (the depth
+    /// projection's XY plane: 0.073 and 0.235); models/MODEL_CARD.md, "Range, slope and
+    /// elevation".
     OrthographicDepth {
         /// The flash LiDAR's grid (a pinhole grid whose sides are multiples of the plane's).
         sensor: SensorGrid,

@@ -5,6 +5,7 @@ use crate::{setup, Failure};
 use clap::Args;
 use lidarpose_std::sim::Scenario;
 use lidarpose_verify::report;
+use lidarpose_verify::run::rse_rows;
 use std::path::{Path, PathBuf};
 
 /// Options of `campaign`.
@@ -22,6 +23,10 @@ pub struct CampaignArgs {
     /// Output folder: campaign_<scenario>_<seed>.json and .md.
     #[arg(long, default_value = "out/campaign")]
     out: PathBuf,
+    /// Add the rows of the paper's range, slope and elevation modality where the scenario
+    /// has it (issue #21: the lunar flash).
+    #[arg(long)]
+    rse: bool,
     #[command(flatten)]
     refine: RefineArgs,
 }
@@ -33,14 +38,16 @@ pub fn run(models: &Path, args: CampaignArgs) -> Result<(), Failure> {
         runs,
         seed,
         out,
+        rse,
         refine,
     } = args;
     let sc = scenario;
+    let mut rows = refine.rows(sc);
+    if rse {
+        rows.extend(refine.patched(rse_rows(sc)));
+    }
     let progress = progress_bar(runs, &format!("{} campaign", sc.name()));
-    let c = report::campaign(models, sc, &refine.rows(sc), seed, runs, &|| {
-        progress.inc(1)
-    })
-    .map_err(setup)?;
+    let c = report::campaign(models, sc, &rows, seed, runs, &|| progress.inc(1)).map_err(setup)?;
     progress.finish_and_clear();
     println!("{}", report::campaign_markdown(&c));
     for path in report::write_campaign(&c, &out).map_err(setup)? {
