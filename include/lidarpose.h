@@ -327,7 +327,7 @@ typedef uint32_t lidarpose_refine_mode;
 #endif // __STDC_VERSION__ >= 202311L
 #endif // __cplusplus
 
-// The model's input modality (`lidarpose_config.modality`; issue #21). A model declares
+// The model's input modality (`lidarpose_config.modality`; the paper's §3.1). A model declares
 // its own (`lidarpose.modality` in its metadata); `lidarpose_new` refuses a model whose
 // modality is not the configuration's with `LIDARPOSE_STATUS_MODALITY_MISMATCH`, and
 // `lidarpose_last_error` names both.

@@ -2,7 +2,7 @@
 //! boresight depth first (`AlignInput::OrthographicDepth`), a sideways move of the flash LiDAR
 //! over rolling ground is a shift of the map and no change of its values, as on the depth
 //! projection's XY plane; on the raw range image the sensor-fixed `1 / cos e` bowl gets in
-//! the way.
+//! the way. And the refiner registers from the images' organized scan as from its own grid.
 
 use lidarpose_core::align::{AlignConfig, AlignInput, Aligner, Level};
 use lidarpose_core::profile::Sensor;
@@ -107,4 +107,42 @@ fn a_sideways_move_is_a_shift_of_the_orthographic_depth_and_not_of_its_values() 
         input: AlignInput::OrthographicDepth { sensor },
     };
     assert!(bad.validate().is_err());
+}
+
+/// The refiner takes the `rse` images' organized scan (`Projector::organized`) instead of
+/// building its own grid of the same points: the same registration, bit for bit; and there is
+/// none to take after a failed push or for the depth modality.
+#[test]
+fn the_refiner_copies_the_rse_organized_scan_and_registers_as_from_its_own() {
+    use lidarpose_core::refine::Refiner;
+    use lidarpose_core::RelativePose;
+    let cfg = Sensor::FlashLunar.rse_projection().unwrap();
+    let mut projector = Projector::with_owned_storage(cfg).unwrap();
+    let (mut own, mut copied) = (
+        Refiner::with_owned_storage(Sensor::FlashLunar.refine()).unwrap(),
+        Refiner::with_owned_storage(Sensor::FlashLunar.refine()).unwrap(),
+    );
+    for (k, dx) in [0.0f32, 0.5].into_iter().enumerate() {
+        let pts = scan(dx);
+        projector.push(&pts).unwrap();
+        own.prepare(&pts);
+        assert!(copied.prepare_organized(projector.organized().unwrap()));
+        if k == 1 {
+            let seed = RelativePose {
+                translation: nalgebra::Vector3::new(-0.45, 0.0, 0.0),
+                ..RelativePose::identity()
+            };
+            let (a, b) = (own.refine(&seed), copied.refine(&seed));
+            assert!(a.applied(), "{a:?}");
+            assert_eq!(a, b);
+        }
+        own.commit();
+        copied.commit();
+    }
+    // A failed push leaves nothing to copy; the depth modality has none.
+    assert!(projector.push(&[[f32::NAN; 3]]).is_err());
+    assert!(projector.organized().is_none());
+    let mut depth = Projector::with_owned_storage(Sensor::FlashLunar.projection()).unwrap();
+    depth.push(&scan(0.0)).unwrap();
+    assert!(depth.organized().is_none());
 }

@@ -393,9 +393,13 @@ impl Engine {
             cfg.frame_period_ns,
             cfg.max_frame_gap,
         );
+        // The rse images' organized scan is the refiner's grid of this scan when they share
+        // the sensor grid (the flash profile): copied, not built again.
+        let shared = stages::shared_grid(&cfg.projection, &cfg.refine);
         if !report.pair_ready {
             // A reset frame: no pair for the network; the refiner keeps the scan's grid.
-            self.refiner.prepare(input);
+            let organized = self.projector.organized().filter(|_| shared);
+            stages::prepare(&mut self.refiner, input, organized, None);
             times.refine_ns = clock.lap();
             return Ok(self.reset_frame(t_ns, health, times));
         }
@@ -413,7 +417,14 @@ impl Engine {
         let e = cfg.extrinsic.as_ref();
         let input = stages::model_frame_points(e.is_some(), points, &self.rotated)?;
         let model_prior = prior.map(|p| stages::rotation_to_model_frame(p, e));
-        let refinement = stages::refine(&mut self.refiner, input, &network, model_prior.as_ref());
+        let organized = self.projector.organized().filter(|_| shared);
+        let refinement = stages::refine(
+            &mut self.refiner,
+            input,
+            organized,
+            &network,
+            model_prior.as_ref(),
+        );
         let (refined, prior_overruled) = match refinement {
             Some((r, overruled)) => (Some(r), overruled),
             None => (None, false),

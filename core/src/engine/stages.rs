@@ -130,6 +130,7 @@ pub(super) fn rotation_to_model_frame(
 pub(super) fn refine(
     refiner: &mut Refiner<std::vec::Vec<f32>>,
     points: &[[f32; 3]],
+    organized: Option<&[f32]>,
     network: &RelativePose,
     prior: Option<&Rotation3<f32>>,
 ) -> Option<(Refined, bool)> {
@@ -139,7 +140,7 @@ pub(super) fn refine(
         .deskew
         .then(|| crate::refine::deskew::SweepMotion::from_frame(network))
         .flatten();
-    refiner.prepare_deskewed(points, sweep.as_ref());
+    prepare(refiner, points, organized, sweep.as_ref());
     if !refiner.enabled() {
         return None;
     }
@@ -161,6 +162,36 @@ pub(super) fn refine(
     } else {
         (from_prior, false)
     })
+}
+
+/// The newer scan's grid into the refiner: copied from the `rse` images' organized scan
+/// when that is one of the same points on the same grid with no deskew (`organized`, see
+/// [`shared_grid`]), else built (with the sweep's deskew).
+pub(super) fn prepare(
+    refiner: &mut Refiner<std::vec::Vec<f32>>,
+    points: &[[f32; 3]],
+    organized: Option<&[f32]>,
+    sweep: Option<&crate::refine::deskew::SweepMotion>,
+) {
+    let copied = match (organized, sweep) {
+        (Some(grid), None) => refiner.prepare_organized(grid),
+        _ => false,
+    };
+    if !copied {
+        refiner.prepare_deskewed(points, sweep);
+    }
+}
+
+/// Whether the projection's organized scan is the refiner's grid of the same scan: the
+/// `rse` modality on the refinement's own sensor grid, without deskew (the flash profile's).
+/// Then the refiner copies it instead of building it again (issue #21: 16,384 points and
+/// two passes over the cells, once per frame).
+pub(super) fn shared_grid(
+    projection: &crate::projection::ProjectionConfig,
+    refine: &crate::refine::RefineConfig,
+) -> bool {
+    matches!(projection.modality, crate::projection::Modality::Rse { sensor } if sensor == refine.sensor)
+        && !refine.deskew
 }
 
 /// A prior within this angle of the network's rotation seeds the same registration: one

@@ -103,6 +103,8 @@ pub struct Projector<B> {
     samples: heapless::Vec<f64, SCALE_SAMPLES>,
     last_stats: FrameStats,
     constant_cost: bool,
+    /// The scratch holds the organized scan of the last push, which succeeded (`rse`).
+    organized_valid: bool,
 }
 
 impl<B: AsRef<[f32]> + AsMut<[f32]>> Projector<B> {
@@ -120,6 +122,7 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Projector<B> {
             samples: heapless::Vec::new(),
             last_stats: FrameStats::default(),
             constant_cost: false,
+            organized_valid: false,
         })
     }
 
@@ -141,12 +144,24 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Projector<B> {
     pub fn reset(&mut self) {
         self.pair = None;
         self.next_older = None;
+        self.organized_valid = false;
     }
 
     /// Counts of the most recent call, failed calls included. A call that failed before
     /// projecting (empty scan, no usable scale) counts only what it looked at.
     pub fn last_stats(&self) -> FrameStats {
         self.last_stats
+    }
+
+    /// The `rse` modality's organized scan of the last successful push (the sensor grid's
+    /// cells × [`crate::refine::grid::CELL_FLOATS`] floats, as [`crate::refine::grid::build`]
+    /// lays them out); `None` for `depth`, and after a failed push.
+    pub fn organized(&self) -> Option<&[f32]> {
+        if !self.organized_valid {
+            return None;
+        }
+        let start = self.cfg.ring_slots() * self.cfg.frame_len();
+        self.storage.as_ref().get(start..)
     }
 
     /// The pair served by the last successful push, if it made one.
@@ -167,6 +182,7 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Projector<B> {
         if result.is_err() {
             self.pair = None;
         }
+        self.organized_valid = result.is_ok() && matches!(self.cfg.modality, Modality::Rse { .. });
         result
     }
 

@@ -92,7 +92,8 @@ impl SensorGrid {
     }
 
     /// The (row, column) of a point in the sensor frame, if it falls on the grid.
-    #[inline]
+    // Always inlined: `build`, the refinement's frame path, calls it once per point.
+    #[inline(always)]
     pub fn cell(&self, p: [f32; 3]) -> Option<(usize, usize)> {
         let (rows, cols) = self.dims();
         match *self {
@@ -252,38 +253,15 @@ pub fn build(
     grid: &mut [f32],
     sweep: Option<&super::deskew::SweepMotion>,
 ) -> usize {
-    build_counted(sensor, points, grid, sweep).filled
-}
-
-/// What [`build_counted`] did with the points.
-#[derive(Copy, Clone, Debug, Default, PartialEq, Eq)]
-pub struct BuildCounts {
-    /// Cells that hold a point.
-    pub filled: usize,
-    /// Finite points that fell on the grid (a cell keeps the nearest of those that share it).
-    pub landed: usize,
-    /// Points with a NaN or infinite coordinate.
-    pub non_finite: usize,
-}
-
-/// [`build`], with the counts of the points: those that landed and those that were not
-/// finite (the rest were finite and fell off the grid).
-pub fn build_counted(
-    sensor: &SensorGrid,
-    points: &[[f32; 3]],
-    grid: &mut [f32],
-    sweep: Option<&super::deskew::SweepMotion>,
-) -> BuildCounts {
     grid.fill(f32::NAN);
     let (rows, cols) = sensor.dims();
     let cells = rows * cols;
     let (xyz, normals) = grid.split_at_mut(grid.len().min(3 * cells));
     let (xs, rest) = xyz.split_at_mut(xyz.len().min(cells));
     let (ys, zs) = rest.split_at_mut(rest.len().min(cells));
-    let mut counts = BuildCounts::default();
+    let mut filled = 0;
     for &p in points {
         if !p.iter().all(|v| v.is_finite()) {
-            counts.non_finite += 1;
             continue;
         }
         let p = sweep.map_or(p, |m| m.apply(p));
@@ -294,10 +272,9 @@ pub fn build_counted(
         let (Some(x), Some(y), Some(z)) = (xs.get_mut(i), ys.get_mut(i), zs.get_mut(i)) else {
             continue;
         };
-        counts.landed += 1;
         let empty = x.is_nan();
         if empty || norm2(p) < *x * *x + *y * *y + *z * *z {
-            counts.filled += usize::from(empty);
+            filled += usize::from(empty);
             (*x, *y, *z) = (p[0], p[1], p[2]);
         }
     }
@@ -341,6 +318,41 @@ pub fn build_counted(
             if let (Some(a), Some(b), Some(d)) = (nx.get_mut(i), ny.get_mut(i), nz.get_mut(i)) {
                 (*a, *b, *d) = (n[0], n[1], n[2]);
             }
+        }
+    }
+    filled
+}
+
+/// What [`build_counted`] did with the points.
+#[derive(Copy, Clone, Debug, Default, PartialEq, Eq)]
+pub struct BuildCounts {
+    /// Cells that hold a point.
+    pub filled: usize,
+    /// Finite points that fell on the grid (a cell keeps the nearest of those that share it).
+    pub landed: usize,
+    /// Points with a NaN or infinite coordinate.
+    pub non_finite: usize,
+}
+
+/// [`build`], with the counts of the points: those that landed and those that were not
+/// finite (the rest were finite and fell off the grid). The counts take one more pass over
+/// the points, so that [`build`] itself, the refinement's frame path, stays as it was.
+pub fn build_counted(
+    sensor: &SensorGrid,
+    points: &[[f32; 3]],
+    grid: &mut [f32],
+    sweep: Option<&super::deskew::SweepMotion>,
+) -> BuildCounts {
+    let filled = build(sensor, points, grid, sweep);
+    let mut counts = BuildCounts {
+        filled,
+        ..BuildCounts::default()
+    };
+    for &p in points {
+        if !p.iter().all(|v| v.is_finite()) {
+            counts.non_finite += 1;
+        } else if sensor.cell(sweep.map_or(p, |m| m.apply(p))).is_some() {
+            counts.landed += 1;
         }
     }
     counts

@@ -359,6 +359,26 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Refiner<B> {
         }
     }
 
+    /// [`Refiner::prepare`] from a scan already organized on this refiner's grid by
+    /// [`grid::build`] (the `rse` modality's images are made from one, issue #21): copied
+    /// into the spare half instead of built a second time. The caller ensures that it was
+    /// built on this refiner's sensor grid from the same points, with no deskew. Returns
+    /// whether it was taken (not when the refinement is off or the length differs).
+    pub fn prepare_organized(&mut self, organized: &[f32]) -> bool {
+        if !self.enabled() {
+            return false;
+        }
+        let n = self.cfg.sensor.cells() * CELL_FLOATS;
+        let spare = 1 - self.target_half;
+        match self.storage.as_mut().get_mut(spare * n..(spare + 1) * n) {
+            Some(grid) if grid.len() == organized.len() => {
+                grid.copy_from_slice(organized);
+                true
+            }
+            _ => false,
+        }
+    }
+
     /// Makes the prepared grid the target of the next frame. With the local map, the
     /// prepared scan starts the map anew (its pose relative to the map's scans unknown);
     /// [`Refiner::commit_with`] adds it at its estimated pose instead.
