@@ -120,3 +120,24 @@ def test_a_bad_model_or_setting_is_refused_at_init(tmp_path):
     with pytest.raises(ValueError):
         lidarpose.Engine(sensor="flash", refine="sometimes")
     assert lidarpose.Engine(sensor="vlp16", refine="off").sensor == "vlp16-drone"
+
+
+RSE_MODEL = __import__("pathlib").Path(__file__).resolve().parents[2] / "models" / "flight_rse.onnx"
+
+
+def test_the_rse_model_loads_through_the_same_call_and_a_spinning_profile_refuses_it(lunar_seq, tmp_path):
+    # models/flight_rse.onnx declares the range, slope and elevation modality (issue #21): the
+    # engine makes those images from the same scans, with no other argument.
+    eng = lidarpose.Engine(sensor="flash", model=str(RSE_MODEL))
+    stamps, poses = [], []
+    for scan, t in lidarpose.read_kitti(lunar_seq):
+        poses.append(eng.step(scan, t).pose)
+        stamps.append(t)
+    est = tmp_path / "rse_tum.txt"
+    lidarpose.write_tum(str(est), stamps, poses)
+    m = lidarpose.metrics(str(est), str(lunar_seq / "poses_tum.txt"))
+    assert 0.0 < m["t_error_pct"] < 1.0, m
+    with pytest.raises(lidarpose.InitError) as refused:
+        lidarpose.Engine(sensor="vlp16", model=str(RSE_MODEL))
+    assert refused.value.status_name == "ModalityMismatch"
+    assert "rse" in str(refused.value) and "vlp16-drone" in str(refused.value)
