@@ -16,9 +16,9 @@
 //!
 //! # Grey levels
 //!
-//! The paper converts its colour-coded images to grey levels. Here each value is mapped
-//! into `(0, 1]` (at least `f32::MIN_POSITIVE`), and an empty pixel holds exactly 0 as in the
-//! depth modality:
+//! The paper converts its colour-coded images to grey levels. Here every value is positive
+//! (at least `f32::MIN_POSITIVE`; slope and elevation in `(0, 1]`, the range about 1 when
+//! range-scaled), and an empty pixel holds exactly 0 as in the depth modality:
 //!
 //! * range: `r / s`, with `s` the pair's scale of the normalization (1 in `Metric`), so that
 //!   a range-scaled model sees the boresight translation as `t_z / s`;
@@ -34,9 +34,11 @@
 //! elevation in `2H..3H`, where the depth modality has XY, XZ and YZ, and the pair is
 //! I_{k-1} above I_k: the `paper-rse` preset's 768 × 64 input is H = 128, W = 64.
 //!
-//! Cost: one pass over the points and two over the sensor's cells (the organized scan),
-//! then one over the cells per image made, whatever the data. No allocation: the organized
-//! scan lives in the projector's storage ([`ProjectionConfig::scratch_len`]).
+//! Cost: two passes over the points (the second counts them) and two over the sensor's
+//! cells (the organized scan), then one over the cells per image made, whatever the data.
+//! No allocation: the organized scan lives in the projector's storage
+//! ([`ProjectionConfig::scratch_len`]), where the engine's refiner copies it from instead of
+//! organizing the same points again (`Projector::organized`).
 
 use super::config::{Modality, ProjectionConfig};
 use super::kernel::FrameStats;
