@@ -1,6 +1,8 @@
 """The engine from Python: the same poses as the Rust loop, bit for bit; refused scans
 raise and leave the engine usable; input conversion; the estimate's fields."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -28,15 +30,20 @@ def test_python_and_rust_replays_give_bit_identical_poses(lunar_seq, tmp_path):
 
 
 
-def test_the_python_replay_is_scored_by_the_verification_metrics(lunar_seq, tmp_path):
-    eng = lidarpose.Engine(sensor="flash")
+def scored_replay(eng, seq, est):
+    """`eng` over the KITTI folder `seq`, its poses written to the TUM file `est` and scored
+    against the folder's truth; returns the metrics, the stamps and the poses."""
     stamps, poses = [], []
-    for scan, t in lidarpose.read_kitti(lunar_seq):
+    for scan, t in lidarpose.read_kitti(seq):
         poses.append(eng.step(scan, t).pose)
         stamps.append(t)
-    est = tmp_path / "est_tum.txt"
     lidarpose.write_tum(str(est), stamps, poses)
-    m = lidarpose.metrics(str(est), str(lunar_seq / "poses_tum.txt"))
+    return lidarpose.metrics(str(est), str(seq / "poses_tum.txt")), stamps, poses
+
+
+def test_the_python_replay_is_scored_by_the_verification_metrics(lunar_seq, tmp_path):
+    est = tmp_path / "est_tum.txt"
+    m, stamps, poses = scored_replay(lidarpose.Engine(sensor="flash"), lunar_seq, est)
     # The shipped lunar system drifts well under 1 % (models/MODEL_CARD.md).
     assert 0.0 < m["t_error_pct"] < 1.0, m
     assert {"e_t_m", "e_t_se3_m", "rpe_1frame_m", "rpy_mae_deg", "segments"} <= m.keys()
@@ -122,20 +129,14 @@ def test_a_bad_model_or_setting_is_refused_at_init(tmp_path):
     assert lidarpose.Engine(sensor="vlp16", refine="off").sensor == "vlp16-drone"
 
 
-RSE_MODEL = __import__("pathlib").Path(__file__).resolve().parents[2] / "models" / "flight_rse.onnx"
+RSE_MODEL = Path(__file__).resolve().parents[2] / "models" / "flight_rse.onnx"
 
 
 def test_the_rse_model_loads_through_the_same_call_and_a_spinning_profile_refuses_it(lunar_seq, tmp_path):
     # models/flight_rse.onnx declares the range, slope and elevation modality (issue #21): the
     # engine makes those images from the same scans, with no other argument.
     eng = lidarpose.Engine(sensor="flash", model=str(RSE_MODEL))
-    stamps, poses = [], []
-    for scan, t in lidarpose.read_kitti(lunar_seq):
-        poses.append(eng.step(scan, t).pose)
-        stamps.append(t)
-    est = tmp_path / "rse_tum.txt"
-    lidarpose.write_tum(str(est), stamps, poses)
-    m = lidarpose.metrics(str(est), str(lunar_seq / "poses_tum.txt"))
+    m, _, _ = scored_replay(eng, lunar_seq, tmp_path / "rse_tum.txt")
     assert 0.0 < m["t_error_pct"] < 1.0, m
     with pytest.raises(lidarpose.InitError) as refused:
         lidarpose.Engine(sensor="vlp16", model=str(RSE_MODEL))

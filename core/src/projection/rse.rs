@@ -109,16 +109,21 @@ fn grey(v: f32) -> f32 {
     }
 }
 
+/// The distance of `p` from the boresight and its range (the one computation of the range
+/// image, shared by [`cell_rse`] and [`rescaled`]); `None` at the origin.
+#[inline(always)]
+fn lateral_and_range(p: [f32; 3]) -> Option<(f32, f32)> {
+    let lateral = libm::sqrtf(p[0] * p[0] + p[1] * p[1]);
+    let r = libm::sqrtf(lateral * lateral + p[2] * p[2]);
+    (r > 0.0).then_some((lateral, r))
+}
+
 /// The range (m), slope (°) and elevation (°) of the cell `i` of an organized scan: `None`
 /// where it is empty; a NaN slope where it has no normal.
 #[inline(always)]
 pub fn cell_rse(planes: &Planes<'_>, i: usize) -> Option<[f32; 3]> {
     let p = planes.point(i)?;
-    let lateral = libm::sqrtf(p[0] * p[0] + p[1] * p[1]);
-    let r = libm::sqrtf(lateral * lateral + p[2] * p[2]);
-    if r <= 0.0 {
-        return None;
-    }
+    let (lateral, r) = lateral_and_range(p)?;
     // Both angles through atan2 of their sine and cosine parts, which keeps them exact near
     // 0 (acos loses half the digits there). A NaN normal (none) gives a NaN slope.
     let n = planes.normal(i);
@@ -234,14 +239,10 @@ pub(crate) fn rescaled(
         let (mut sum, mut count) = (0.0f32, 0u32);
         for r in br * bin_r..(br + 1) * bin_r {
             for c in bc * bin_c..(bc + 1) * bin_c {
-                let Some(p) = planes.point(r * cols + c) else {
+                let Some((_, range)) = planes.point(r * cols + c).and_then(lateral_and_range)
+                else {
                     continue;
                 };
-                let lateral = libm::sqrtf(p[0] * p[0] + p[1] * p[1]);
-                let range = libm::sqrtf(lateral * lateral + p[2] * p[2]);
-                if range <= 0.0 {
-                    continue;
-                }
                 sum += range * inv_scale;
                 count += 1;
             }

@@ -87,10 +87,8 @@ fn run_rse(
     for scan in all.chunks(n.max(1)) {
         let report = projector.push(scan)?;
         if let (true, Some(pair)) = (report.pair_ready, projector.pair()) {
-            let features = aligner.features(pair.older(), pair.newer())?;
-            if !features.iter().all(|f| f.is_finite()) {
-                return Err(Error::NonFinite);
-            }
+            // A non-finite fit is an error of its own (`NonFinite`).
+            aligner.features(pair.older(), pair.newer())?;
             occupied = pair
                 .newer()
                 .get(..cfg.plane_len())
