@@ -36,46 +36,6 @@ impl FrameStats {
     }
 }
 
-/// Pixel value of a point `d` cells behind the near face (`0 ≤ d ≤ D`): `(D − d_q) / D`,
-/// with `d_q = ⌊d⌋` when `QUANTIZE` (eq. 4 applied to the depth too) and `d_q = d` otherwise.
-/// Always > 0, also where f32 rounding puts `d` exactly on the far face, so that a point
-/// that landed can never look like an empty pixel.
-#[inline(always)]
-fn value<const QUANTIZE: bool>(d: f32, depth: f32, inv_depth: f32, last_depth: i32) -> f32 {
-    if QUANTIZE {
-        let dq = (d as i32).clamp(0, last_depth) as f32;
-        (depth - dq) * inv_depth
-    } else {
-        // A select, not `f32::max` (whose NaN handling costs; `d` is finite here).
-        let v = (depth - d) * inv_depth;
-        if v > f32::MIN_POSITIVE {
-            v
-        } else {
-            f32::MIN_POSITIVE
-        }
-    }
-}
-
-/// ⌊v⌋ as an index for `0 ≤ v ≤ n`, clamped to `[0, n − 1]`: `N/2 + g` can round up to
-/// exactly `n` when `|g|` is just below `N/2`. `v` is never negative (the window test passed:
-/// `g > −N/2`, and rounding keeps the sum at or above 0), so the clamp is `min(v, n − 1)`
-/// taken before the conversion, as a select (`last` is `n − 1` as f32, exact).
-#[inline(always)]
-fn cell(v: f32, last: f32) -> usize {
-    let v = if v < last { v } else { last };
-    v as i32 as usize
-}
-
-/// Z-buffer: the largest value (nearest to the near face) wins. Empty pixels are 0 and
-/// every point value is > 0.
-#[inline(always)]
-fn splat(plane: &mut [f32], index: usize, value: f32) {
-    if let Some(px) = plane.get_mut(index) {
-        // A select, not `f32::max` (whose NaN handling costs; both values are finite here).
-        *px = if value > *px { value } else { *px };
-    }
-}
-
 /// Projects `points` (already cut to capacity) into `image` (`3·H·W` floats), normalized by
 /// `scale` (1 in `Metric`). The image is cleared first. `input`/`over_capacity` of the
 /// returned stats are left at 0 for the caller to fill.
@@ -104,88 +64,314 @@ pub(crate) fn project_frame(
     Ok(stats)
 }
 
-/// The loop of [`project_frame`], specialized on depth quantization.
+/// Points per chunk of [`project_points`]: the per-point arithmetic runs over a chunk in
+/// plain loops over fixed-size arrays, which the compiler vectorizes; the z-buffer writes,
+/// which scatter, follow one by one.
+const CHUNK: usize = 16;
+
+/// One chunk's per-point results for the three planes (XY, XZ, YZ): the pixel index, its
+/// value and whether the point landed there.
+struct Splats {
+    index: [[u32; CHUNK]; 3],
+    value: [[f32; CHUNK]; 3],
+    hit: [[bool; CHUNK]; 3],
+}
+
+/// The constants of one pass, from the configuration and the scale.
+#[derive(Copy, Clone)]
+struct Window {
+    /// `q_f / s`.
+    k: f32,
+    /// `q_f · c`.
+    offset: [f32; 3],
+    /// H/2, W/2, D/2.
+    half: [f32; 3],
+    /// D, 1/D and D − 1.
+    depth: f32,
+    inv_depth: f32,
+    last_depth: i32,
+    /// H − 1 and W − 1 as f32 (exact).
+    last_row: f32,
+    last_col: f32,
+    /// W.
+    width: u32,
+}
+
+impl Window {
+    fn new(cfg: &ProjectionConfig, scale: f32) -> Window {
+        let (h, w, d) = (
+            cfg.plane_h as f32,
+            cfg.plane_w as f32,
+            cfg.depth_cells as f32,
+        );
+        Window {
+            // g_a = q_f · (p_a / s − c_a) = p_a · k − q_f · c_a   (eq. 4 with the normalization)
+            k: cfg.q_f / scale,
+            offset: cfg.centre.map(|c| c * cfg.q_f),
+            half: [h * 0.5, w * 0.5, d * 0.5],
+            depth: d,
+            inv_depth: 1.0 / d,
+            last_depth: cfg.depth_cells as i32 - 1,
+            last_row: cfg.plane_h.saturating_sub(1) as f32,
+            last_col: cfg.plane_w.saturating_sub(1) as f32,
+            // Validated: W ≤ MAX_PLANE_SIDE.
+            width: u32::try_from(cfg.plane_w).unwrap_or(u32::MAX),
+        }
+    }
+
+    /// The splats of up to [`CHUNK`] points (lanes past `points.len()` do not land).
+    /// Every lane computes every plane's index and value; out of the window they are
+    /// meaningless and masked by `hit`. Indices are below `H · W ≤ 4096²`, so the
+    /// wrapping arithmetic never wraps where a lane landed.
+    #[inline(always)]
+    fn splats<const QUANTIZE: bool>(&self, points: &[[f32; 3]], out: &mut Splats) {
+        let (mut gxs, mut gys, mut gzs) = ([f32::NAN; CHUNK], [f32::NAN; CHUNK], [f32::NAN; CHUNK]);
+        let [ox, oy, oz] = self.offset;
+        for (((&[x, y, z], gx), gy), gz) in points
+            .iter()
+            .zip(gxs.iter_mut())
+            .zip(gys.iter_mut())
+            .zip(gzs.iter_mut())
+        {
+            (*gx, *gy, *gz) = (x * self.k - ox, y * self.k - oy, z * self.k - oz);
+        }
+        let [half_h, half_w, half_d] = self.half;
+        let [ixy, ixz, iyz] = &mut out.index;
+        let [vxy, vxz, vyz] = &mut out.value;
+        let [hxy, hxz, hyz] = &mut out.hit;
+        let lanes = gxs
+            .iter()
+            .zip(&gys)
+            .zip(&gzs)
+            .zip(ixy.iter_mut().zip(ixz.iter_mut()).zip(iyz.iter_mut()))
+            .zip(vxy.iter_mut().zip(vxz.iter_mut()).zip(vyz.iter_mut()))
+            .zip(hxy.iter_mut().zip(hxz.iter_mut()).zip(hyz.iter_mut()));
+        for (((((gx, gy), gz), ((ixy, ixz), iyz)), ((vxy, vxz), vyz)), ((hxy, hxz), hyz)) in lanes {
+            let (gx, gy, gz) = (*gx, *gy, *gz);
+            // Window test on the centred coordinates, |g| < N/2: one compare per axis and
+            // role. NaN and ±∞ fail every test (and so do the lanes past the chunk's end).
+            let (ax, ay, az) = (gx.abs(), gy.abs(), gz.abs());
+            let (row_x, row_y) = (ax < half_h, ay < half_h);
+            let (col_y, col_z) = (ay < half_w, az < half_w);
+            // eq. 5, the roles of the table in `config`: rows x, x, y; columns y, z, z;
+            // depth z, y, x for the planes XY, XZ, YZ.
+            *hxy = row_x & col_y & (az < half_d);
+            *hxz = row_x & col_z & (ay < half_d);
+            *hyz = row_y & col_z & (ax < half_d);
+            let rx = cell(gx + half_h, self.last_row).wrapping_mul(self.width);
+            let ry = cell(gy + half_h, self.last_row).wrapping_mul(self.width);
+            let cy = cell(gy + half_w, self.last_col);
+            let cz = cell(gz + half_w, self.last_col);
+            *ixy = rx.wrapping_add(cy);
+            *ixz = rx.wrapping_add(cz);
+            *iyz = ry.wrapping_add(cz);
+            *vxy = self.value::<QUANTIZE>(gz + half_d);
+            *vxz = self.value::<QUANTIZE>(gy + half_d);
+            *vyz = self.value::<QUANTIZE>(gx + half_d);
+        }
+    }
+
+    /// Pixel value of a point `d` cells behind the near face (`0 ≤ d ≤ D`): `(D − d_q) / D`,
+    /// with `d_q = ⌊d⌋` when `QUANTIZE` (eq. 4 applied to the depth too) and `d_q = d`
+    /// otherwise. Always > 0, also where f32 rounding puts `d` exactly on the far face, so
+    /// that a point that landed can never look like an empty pixel.
+    #[inline(always)]
+    fn value<const QUANTIZE: bool>(&self, d: f32) -> f32 {
+        if QUANTIZE {
+            let dq = (d as i32).clamp(0, self.last_depth) as f32;
+            (self.depth - dq) * self.inv_depth
+        } else {
+            // A select, not `f32::max` (whose NaN handling costs; `d` is finite where it
+            // is used).
+            let v = (self.depth - d) * self.inv_depth;
+            if v > f32::MIN_POSITIVE {
+                v
+            } else {
+                f32::MIN_POSITIVE
+            }
+        }
+    }
+}
+
+/// ⌊v⌋ as an index for `0 ≤ v ≤ n`, clamped to `[0, n − 1]`: `N/2 + g` can round up to
+/// exactly `n` when `|g|` is just below `N/2`. `v` is never negative where the point landed
+/// (the window test passed: `g > −N/2`, and rounding keeps the sum at or above 0), so the
+/// clamp is `min(v, n − 1)`, a select (`last` is `n − 1` as f32, exact). Elsewhere (NaN,
+/// negative) the result is meaningless and masked.
+///
+/// The floor without a float-to-int conversion (whose saturating form costs a dozen
+/// instructions a lane): for `0 ≤ v < 2²³`, `(v + 2²³) − 2²³` is `v` rounded to an integer
+/// (the sum's ulp is 1), one less where that rounded up, and the integer's bits are those of
+/// `f + 2²³` less those of 2²³. Every step is exact; a test pins it to the conversion.
+#[inline(always)]
+fn cell(v: f32, last: f32) -> u32 {
+    const TWO_23: f32 = 8_388_608.0;
+    let v = if v < last { v } else { last };
+    let rounded = (v + TWO_23) - TWO_23;
+    let floor = if rounded > v { rounded - 1.0 } else { rounded };
+    (floor + TWO_23).to_bits().wrapping_sub(TWO_23.to_bits())
+}
+
+/// Z-buffer: the largest value (nearest to the near face) wins. Empty pixels are 0 and
+/// every point value is > 0.
+#[inline(always)]
+fn splat(plane: &mut [f32], index: u32, value: f32) {
+    if let Some(px) = plane.get_mut(index as usize) {
+        // A select, not `f32::max` (whose NaN handling costs; both values are finite here).
+        *px = if value > *px { value } else { *px };
+    }
+}
+
+/// The loop of [`project_frame`], specialized on depth quantization: per chunk of
+/// [`CHUNK`] points, the splats ([`Window::splats`]), then the z-buffer writes plane by
+/// plane. The z-buffer keeps the largest value whatever the order, so the image is the
+/// same as point by point.
 fn project_points<const QUANTIZE: bool>(
     cfg: &ProjectionConfig,
     points: &[[f32; 3]],
     scale: f32,
-    [xy, xz, yz]: [&mut [f32]; 3],
+    mut planes: [&mut [f32]; 3],
 ) -> FrameStats {
-    let (h, w, d) = (
-        cfg.plane_h as f32,
-        cfg.plane_w as f32,
-        cfg.depth_cells as f32,
-    );
-    let inv_d = 1.0 / d;
-    let (last_row, last_col) = (
-        cfg.plane_h.saturating_sub(1) as f32,
-        cfg.plane_w.saturating_sub(1) as f32,
-    );
-    let last_depth = cfg.depth_cells as i32 - 1;
-    let w_cells = cfg.plane_w;
-    let (half_h, half_w, half_d) = (h * 0.5, w * 0.5, d * 0.5);
-    // g_a = q_f · (p_a / s − c_a) = p_a · k − q_f · c_a   (eq. 4 with the normalization)
-    let k = cfg.q_f / scale;
-    let [ox, oy, oz] = cfg.centre.map(|c| c * cfg.q_f);
-
+    let window = Window::new(cfg, scale);
     let mut stats = FrameStats::default();
-    for &[x, y, z] in points {
-        let (gx, gy, gz) = (x * k - ox, y * k - oy, z * k - oz);
-        // Window test on the centred coordinates, |g| < N/2: one compare per axis and role.
-        // NaN and ±∞ fail every test, so no finite check is needed on this path.
-        let (ax, ay, az) = (gx.abs(), gy.abs(), gz.abs());
-        let (row_x, row_y) = (ax < half_h, ay < half_h);
-        let (col_y, col_z) = (ay < half_w, az < half_w);
-        // eq. 5, the roles of the table in `config`: rows x, x, y; columns y, z, z;
-        // depth z, y, x for the planes XY, XZ, YZ.
-        let in_xy = row_x & col_y & (az < half_d);
-        let in_xz = row_x & col_z & (ay < half_d);
-        let in_yz = row_y & col_z & (ax < half_d);
-        if !(in_xy | in_xz | in_yz) {
-            let finite = x.is_finite() & y.is_finite() & z.is_finite();
-            stats.non_finite += u32::from(!finite);
-            stats.outside_window += u32::from(finite);
-            continue;
+    let mut splats = Splats {
+        index: [[0; CHUNK]; 3],
+        value: [[0.0; CHUNK]; 3],
+        hit: [[false; CHUNK]; 3],
+    };
+    for chunk in points.chunks(CHUNK) {
+        window.splats::<QUANTIZE>(chunk, &mut splats);
+        for (((plane, hits), index), (value, count)) in planes
+            .iter_mut()
+            .zip(&splats.hit)
+            .zip(&splats.index)
+            .zip(splats.value.iter().zip(stats.plane_hits.iter_mut()))
+        {
+            for ((&hit, &i), &v) in hits.iter().zip(index).zip(value) {
+                if hit {
+                    splat(plane, i, v);
+                }
+            }
+            // At most CHUNK: the lanes' sum cannot overflow.
+            let landed = hits.iter().fold(0u8, |n, &h| n.wrapping_add(u8::from(h)));
+            *count += u32::from(landed);
         }
-        stats.used += 1;
-        // Rows and columns shared by two planes are converted once, and only where their
-        // test passed (elsewhere the value is out of range).
-        let rx = if row_x {
-            cell(gx + half_h, last_row) * w_cells
-        } else {
-            0
-        };
-        let cz = if col_z {
-            cell(gz + half_w, last_col)
-        } else {
-            0
-        };
-        if in_xy {
-            stats.plane_hits[0] += 1;
-            let cy = cell(gy + half_w, last_col);
-            splat(
-                xy,
-                rx + cy,
-                value::<QUANTIZE>(gz + half_d, d, inv_d, last_depth),
-            );
-        }
-        if in_xz {
-            stats.plane_hits[1] += 1;
-            splat(
-                xz,
-                rx + cz,
-                value::<QUANTIZE>(gy + half_d, d, inv_d, last_depth),
-            );
-        }
-        if in_yz {
-            stats.plane_hits[2] += 1;
-            let ry = cell(gy + half_h, last_row) * w_cells;
-            splat(
-                yz,
-                ry + cz,
-                value::<QUANTIZE>(gx + half_d, d, inv_d, last_depth),
-            );
+        // The points that landed in no plane: not finite, or outside every window.
+        let [hxy, hxz, hyz] = &splats.hit;
+        for (&[x, y, z], ((a, b), c)) in chunk.iter().zip(hxy.iter().zip(hxz).zip(hyz)) {
+            if *a | *b | *c {
+                stats.used += 1;
+            } else if x.is_finite() & y.is_finite() & z.is_finite() {
+                stats.outside_window += 1;
+            } else {
+                stats.non_finite += 1;
+            }
         }
     }
     stats
+}
+
+#[cfg(test)]
+mod tests {
+    //! The chunked kernel against eq. 4–5 written point by point (the kernel before it was
+    //! chunked): the same images bit for bit, and the same counts.
+    use super::*;
+    use crate::projection::config::Normalization;
+    use proptest::prelude::*;
+
+    /// eq. 4–5 point by point: window test, cell, value, z-buffer.
+    fn reference(
+        cfg: &ProjectionConfig,
+        points: &[[f32; 3]],
+        scale: f32,
+    ) -> ([f32; 3 * 64], FrameStats) {
+        let mut image = [0.0f32; 3 * 64];
+        let mut stats = FrameStats::default();
+        let (h, w, d) = (
+            cfg.plane_h as f32,
+            cfg.plane_w as f32,
+            cfg.depth_cells as f32,
+        );
+        let k = cfg.q_f / scale;
+        let o = cfg.centre.map(|c| c * cfg.q_f);
+        let floor_cell = |v: f32, n: usize| (v.floor() as usize).min(n - 1);
+        let value = |dd: f32| {
+            let dq = if cfg.quantize_depth {
+                (dd.floor() as usize).min(cfg.depth_cells - 1) as f32
+            } else {
+                dd
+            };
+            ((d - dq) * (1.0 / d)).max(f32::MIN_POSITIVE)
+        };
+        for &[x, y, z] in points {
+            let g = [x * k - o[0], y * k - o[1], z * k - o[2]];
+            // rows, columns, depth of XY, XZ, YZ.
+            let roles = [(0, 1, 2), (0, 2, 1), (1, 2, 0)];
+            let mut landed = false;
+            for (plane, &(r, c, dd)) in roles.iter().enumerate() {
+                let (gr, gc, gd) = (g[r], g[c], g[dd]);
+                if gr.abs() < h / 2.0 && gc.abs() < w / 2.0 && gd.abs() < d / 2.0 {
+                    landed = true;
+                    stats.plane_hits[plane] += 1;
+                    let i = floor_cell(gr + h / 2.0, cfg.plane_h) * cfg.plane_w
+                        + floor_cell(gc + w / 2.0, cfg.plane_w);
+                    let px = &mut image[plane * 64 + i];
+                    *px = px.max(value(gd + d / 2.0));
+                }
+            }
+            if landed {
+                stats.used += 1;
+            } else if [x, y, z].iter().all(|v| v.is_finite()) {
+                stats.outside_window += 1;
+            } else {
+                stats.non_finite += 1;
+            }
+        }
+        (image, stats)
+    }
+
+    fn coord() -> impl Strategy<Value = f32> {
+        prop_oneof![
+            8 => -5.0f32..5.0,
+            1 => Just(f32::NAN),
+            1 => Just(f32::INFINITY),
+            // On cell boundaries and window faces (with q_f 2 and scale 1).
+            4 => (-10i32..=10).prop_map(|v| v as f32 * 0.5),
+        ]
+    }
+
+    proptest! {
+        #[test]
+        fn cell_is_the_clamped_conversion(v in prop_oneof![0.0f32..4096.0, (0u32..4097).prop_map(|v| v as f32)], n in 1u32..4097) {
+            let last = (n - 1) as f32;
+            prop_assert_eq!(cell(v, last), (v.min(last) as i32) as u32);
+            let below = f32::from_bits(v.to_bits().saturating_sub(1));
+            prop_assert_eq!(cell(below, last), (below.min(last) as i32) as u32);
+        }
+
+        #[test]
+        fn chunked_kernel_equals_the_formula(
+            points in proptest::collection::vec([coord(), coord(), coord()], 0..70),
+            quantize_depth in any::<bool>(),
+            scale in prop_oneof![Just(1.0f32), 0.5f32..2.0],
+            centre in prop_oneof![Just([0.0f32; 3]), [-1.0f32..1.0, -1.0f32..1.0, -1.0f32..1.0]],
+        ) {
+            let cfg = ProjectionConfig {
+                plane_h: 8,
+                plane_w: 8,
+                depth_cells: 6,
+                q_f: 2.0,
+                centre,
+                normalization: Normalization::Metric,
+                quantize_depth,
+                ..ProjectionConfig::default()
+            };
+            let mut image = [0.0f32; 3 * 64];
+            let stats = project_frame(&cfg, &points, scale, &mut image).unwrap();
+            let (want, want_stats) = reference(&cfg, &points, scale);
+            prop_assert_eq!(stats, want_stats);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<std::vec::Vec<_>>();
+            prop_assert_eq!(bits(&image), bits(&want));
+        }
+    }
 }
