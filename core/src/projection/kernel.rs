@@ -196,20 +196,14 @@ impl Window {
 /// ⌊v⌋ as an index for `0 ≤ v ≤ n`, clamped to `[0, n − 1]`: `N/2 + g` can round up to
 /// exactly `n` when `|g|` is just below `N/2`. `v` is never negative where the point landed
 /// (the window test passed: `g > −N/2`, and rounding keeps the sum at or above 0), so the
-/// clamp is `min(v, n − 1)`, a select (`last` is `n − 1` as f32, exact). Elsewhere (NaN,
-/// negative) the result is meaningless and masked.
-///
-/// The floor without a float-to-int conversion (whose saturating form costs a dozen
-/// instructions a lane): for `0 ≤ v < 2²³`, `(v + 2²³) − 2²³` is `v` rounded to an integer
-/// (the sum's ulp is 1), one less where that rounded up, and the integer's bits are those of
-/// `f + 2²³` less those of 2²³. Every step is exact; a test pins it to the conversion.
+/// clamp is `min(v, n − 1)`, a select (`last` is `n − 1` as f32, exact), and the floor is
+/// the truncating conversion. Elsewhere (NaN, negative) the result is meaningless and
+/// masked. (A conversion-free floor, `(v + 2²³) − 2²³` corrected by one, took fewer
+/// instructions but more time here: it was tried in issue #18 and dropped.)
 #[inline(always)]
 fn cell(v: f32, last: f32) -> u32 {
-    const TWO_23: f32 = 8_388_608.0;
     let v = if v < last { v } else { last };
-    let rounded = (v + TWO_23) - TWO_23;
-    let floor = if rounded > v { rounded - 1.0 } else { rounded };
-    (floor + TWO_23).to_bits().wrapping_sub(TWO_23.to_bits())
+    v as i32 as u32
 }
 
 /// Z-buffer: the largest value (nearest to the near face) wins. Empty pixels are 0 and
@@ -223,9 +217,8 @@ fn splat(plane: &mut [f32], index: u32, value: f32) {
 }
 
 /// The loop of [`project_frame`], specialized on depth quantization: per chunk of
-/// [`CHUNK`] points, the splats ([`Window::splats`]), then the z-buffer writes plane by
-/// plane. The z-buffer keeps the largest value whatever the order, so the image is the
-/// same as point by point.
+/// [`CHUNK`] points, the splats ([`Window::splats`]), then the z-buffer writes point by
+/// point, so the image is the same as the formula's one point at a time.
 fn project_points<const QUANTIZE: bool>(
     cfg: &ProjectionConfig,
     points: &[[f32; 3]],
@@ -241,18 +234,33 @@ fn project_points<const QUANTIZE: bool>(
     };
     for chunk in points.chunks(CHUNK) {
         window.splats::<QUANTIZE>(chunk, &mut splats);
-        for (((plane, hits), index), (value, count)) in planes
-            .iter_mut()
-            .zip(&splats.hit)
-            .zip(&splats.index)
-            .zip(splats.value.iter().zip(stats.plane_hits.iter_mut()))
-        {
-            for ((&hit, &i), &v) in hits.iter().zip(index).zip(value) {
-                if hit {
-                    splat(plane, i, v);
-                }
+        // Point by point, the three planes' writes together: three independent z-buffer
+        // chains in flight (a plane alone makes one chain of read-modify-writes, as
+        // neighbouring points often share a pixel).
+        let [xy, xz, yz] = &mut planes;
+        let [hxy, hxz, hyz] = &splats.hit;
+        let [ixy, ixz, iyz] = &splats.index;
+        let [vxy, vxz, vyz] = &splats.value;
+        let lanes = hxy
+            .iter()
+            .zip(hxz)
+            .zip(hyz)
+            .zip(ixy.iter().zip(ixz).zip(iyz))
+            .zip(vxy.iter().zip(vxz).zip(vyz))
+            .take(chunk.len());
+        for ((((&h0, &h1), &h2), ((&i0, &i1), &i2)), ((&v0, &v1), &v2)) in lanes {
+            if h0 {
+                splat(xy, i0, v0);
             }
-            // At most CHUNK: the lanes' sum cannot overflow.
+            if h1 {
+                splat(xz, i1, v1);
+            }
+            if h2 {
+                splat(yz, i2, v2);
+            }
+        }
+        // At most CHUNK per plane: the lanes' sums cannot overflow.
+        for (hits, count) in splats.hit.iter().zip(stats.plane_hits.iter_mut()) {
             let landed = hits.iter().fold(0u8, |n, &h| n.wrapping_add(u8::from(h)));
             *count += u32::from(landed);
         }
@@ -341,14 +349,6 @@ mod tests {
     }
 
     proptest! {
-        #[test]
-        fn cell_is_the_clamped_conversion(v in prop_oneof![0.0f32..4096.0, (0u32..4097).prop_map(|v| v as f32)], n in 1u32..4097) {
-            let last = (n - 1) as f32;
-            prop_assert_eq!(cell(v, last), (v.min(last) as i32) as u32);
-            let below = f32::from_bits(v.to_bits().saturating_sub(1));
-            prop_assert_eq!(cell(below, last), (below.min(last) as i32) as u32);
-        }
-
         #[test]
         fn chunked_kernel_equals_the_formula(
             points in proptest::collection::vec([coord(), coord(), coord()], 0..70),
