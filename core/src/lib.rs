@@ -71,6 +71,7 @@ pub mod profile;
 pub mod projection;
 pub mod refine;
 pub mod so3;
+mod triangle;
 
 #[cfg(feature = "tract")]
 pub use engine::{declared_input, DeclaredInput, Engine, EngineConfig, Estimate, InitError};

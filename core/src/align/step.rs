@@ -16,6 +16,7 @@ use super::solve::solve;
 use super::warp::{warp, Scratch};
 use super::UNKNOWNS;
 use crate::error::Error;
+use crate::triangle::triangle_products;
 
 /// A level's map and the mask of its returns, `rows × cols`.
 pub struct Map<'a> {
@@ -146,31 +147,11 @@ fn sum_row(t: &RowTerms<'_>, rows: usize, cols: usize, i: usize, p: f32, sums: &
         let y = ((k + 1) as f32 + 0.5 - w / 2.0) * p;
         let j = [-gx, -gy, 1.0, xs, y / (w * p), gx * y - gy * x];
         // The weighted row is rounded to f32 first, as in the graph.
-        let [m0, m1, m2, m3, m4, m5] = j.map(|v| f64::from(v * ok));
-        let [j0, j1, j2, j3, j4, j5] = j.map(f64::from);
+        let m = j.map(|v| f64::from(v * ok));
+        let j = j.map(f64::from);
         let (wf, df) = (f64::from(ok), f64::from(d));
-        let terms = [
-            m0 * j0,
-            m0 * j1,
-            m0 * j2,
-            m0 * j3,
-            m0 * j4,
-            m0 * j5,
-            m1 * j1,
-            m1 * j2,
-            m1 * j3,
-            m1 * j4,
-            m1 * j5,
-            m2 * j2,
-            m2 * j3,
-            m2 * j4,
-            m2 * j5,
-            m3 * j3,
-            m3 * j4,
-            m3 * j5,
-            m4 * j4,
-            m4 * j5,
-            m5 * j5,
+        let [m0, m1, m2, m3, m4, m5] = m;
+        let rest = [
             m0 * df,
             m1 * df,
             m2 * df,
@@ -180,8 +161,13 @@ fn sum_row(t: &RowTerms<'_>, rows: usize, cols: usize, i: usize, p: f32, sums: &
             wf * df * df,
             wf,
         ];
-        for (s, t) in sums.iter_mut().zip(terms) {
-            *s += t;
+        if let Some((triangle, others)) = sums.split_first_chunk_mut::<21>() {
+            for (s, t) in triangle.iter_mut().zip(triangle_products(m, j)) {
+                *s += t;
+            }
+            for (s, t) in others.iter_mut().zip(rest) {
+                *s += t;
+            }
         }
     }
 }

@@ -7,6 +7,7 @@
 
 use super::grid::{pinhole_cell, Planes, SensorGrid};
 use super::spinning_cell;
+use crate::triangle::triangle_products;
 use nalgebra::{Matrix6, Vector3, Vector6};
 
 /// The Gauss–Newton normal equations of one pass (`H δ = −g`): their sums, not surface normals.
@@ -101,33 +102,10 @@ impl LowerSums {
     #[inline(always)]
     pub(super) fn add(&mut self, w: f64, j: &Vector6<f64>) {
         let j: [f64; 6] = (*j).into();
-        let [m0, m1, m2, m3, m4, m5] = j.map(|v| w * v);
-        let [j0, j1, j2, j3, j4, j5] = j;
-        // Column by column, as `matrix` reads them, written out: 21 independent adds with
-        // no iterator state between them (about 0.34 M instructions a frame fewer).
-        let terms = [
-            m0 * j0,
-            m0 * j1,
-            m0 * j2,
-            m0 * j3,
-            m0 * j4,
-            m0 * j5,
-            m1 * j1,
-            m1 * j2,
-            m1 * j3,
-            m1 * j4,
-            m1 * j5,
-            m2 * j2,
-            m2 * j3,
-            m2 * j4,
-            m2 * j5,
-            m3 * j3,
-            m3 * j4,
-            m3 * j5,
-            m4 * j4,
-            m4 * j5,
-            m5 * j5,
-        ];
+        // Written out (`triangle_products`): 21 independent adds with no iterator state
+        // between them (about 0.34 M instructions a frame fewer than a loop over the
+        // columns).
+        let terms = triangle_products(j.map(|v| w * v), j);
         for (s, t) in self.0.iter_mut().zip(terms) {
             *s += t;
         }
