@@ -219,7 +219,7 @@ fn tangent(centre: [f32; 3], a: [f32; 3], b: [f32; 3]) -> ([f32; 3], bool) {
 /// The unit normal of the surface through `centre` and its grid neighbours (left, right,
 /// up, down; NaN x: missing), or NaN where two independent directions are missing.
 #[inline(always)]
-fn normal(
+pub(super) fn normal(
     centre: [f32; 3],
     left: [f32; 3],
     right: [f32; 3],
@@ -294,7 +294,18 @@ pub fn build(
             row_of(r + 1),
         );
         let base = r * cols;
-        for c in 0..cols {
+        let mut out =
+            [&mut *nx, &mut *ny, &mut *nz].map(|p| p.get_mut(base..base + cols).unwrap_or(&mut []));
+        // The interior columns in vectorized passes; the edge columns here. A neighbouring
+        // row exists unless it is empty (above the first row, below the last).
+        super::row_normals::interior(
+            &mid,
+            (up[0].len() == cols).then_some(&up),
+            (down[0].len() == cols).then_some(&down),
+            &mut out,
+        );
+        let edge = |c: usize| cols < 3 || c == 0 || c + 1 == cols;
+        for c in (0..cols).filter(|&c| edge(c)) {
             let centre = read(&mid, c);
             if centre[0].is_nan() {
                 continue;
@@ -314,9 +325,10 @@ pub fn build(
                 read(&up, c),
                 read(&down, c),
             );
-            let i = base + c;
-            if let (Some(a), Some(b), Some(d)) = (nx.get_mut(i), ny.get_mut(i), nz.get_mut(i)) {
-                (*a, *b, *d) = (n[0], n[1], n[2]);
+            for (o, v) in out.iter_mut().zip(n) {
+                if let Some(o) = o.get_mut(c) {
+                    *o = v;
+                }
             }
         }
     }

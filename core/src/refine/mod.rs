@@ -31,6 +31,7 @@ pub mod gauss_newton;
 pub mod grid;
 pub mod local_map;
 pub mod observability;
+mod row_normals;
 pub mod scan_to_map;
 mod spinning_cell;
 
