@@ -117,6 +117,16 @@ pub(super) fn interior<'a>(
         };
         let above = up.and_then(|r| cut(r, 1));
         let below = down.and_then(|r| cut(r, 1));
+        // A chunk without a filled cell (a spinning sensor's sky) has no normal.
+        if centre[0].iter().all(|v| v.is_nan()) {
+            for o in out.iter_mut() {
+                if let Some(o) = o.get_mut(start + 1..start + 1 + len) {
+                    o.fill(f32::NAN);
+                }
+            }
+            start += len;
+            continue;
+        }
         let (mut tu, mut tv) = ([[0.0f32; CHUNK]; 3], [[0.0f32; CHUNK]; 3]);
         let (mut has_u, mut has_v) = ([false; CHUNK], [false; CHUNK]);
         tangent(&centre, Some(&left), Some(&right), &mut tu, &mut has_u);
@@ -203,7 +213,15 @@ mod tests {
             rows in proptest::collection::vec(proptest::collection::vec(cell(), 150), 3),
             up_present in any::<bool>(),
             down_present in any::<bool>(),
+            sky in any::<bool>(),
         ) {
+            let mut rows = rows;
+            if sky {
+                // Three quarters of the row empty: whole chunks without a filled cell.
+                for c in rows[1].iter_mut().take(cols * 3 / 4 + 1).skip(1) {
+                    *c = [f32::NAN; 3];
+                }
+            }
             let [up, mid, down] = [0, 1, 2].map(|r| planes(&rows[r][..cols]));
             let (up_row, mid_row, down_row) = (
                 [&up[0][..], &up[1][..], &up[2][..]],
