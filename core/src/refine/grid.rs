@@ -246,7 +246,8 @@ pub(super) fn normal(
 /// gets the unit normal of the surface through its grid neighbours (central differences,
 /// one-sided at an edge or a hole; none where two independent directions are missing).
 /// With `sweep`, each point is first deskewed ([`super::deskew`]). Returns the filled cells.
-/// Cost: one pass over the points and two over the cells, whatever the data.
+/// Cost: one pass over the points and two over the cells (the normals' pass skips a chunk of
+/// 64 columns without a filled cell, so a full scan is the worst case).
 pub fn build(
     sensor: &SensorGrid,
     points: &[[f32; 3]],
