@@ -86,12 +86,15 @@ struct Window {
     offset: [f32; 3],
     /// H/2, W/2, D/2.
     half: [f32; 3],
-    /// D, 1/D and D − 1.
+    /// D.
     depth: f32,
+    /// 1/D.
     inv_depth: f32,
+    /// D − 1.
     last_depth: i32,
-    /// H − 1 and W − 1 as f32 (exact).
+    /// H − 1 as f32 (exact).
     last_row: f32,
+    /// W − 1 as f32 (exact).
     last_col: f32,
     /// W.
     width: u32,

@@ -305,8 +305,9 @@ pub fn build(
             (down[0].len() == cols).then_some(&down),
             &mut out,
         );
-        let edge = |c: usize| cols < 3 || c == 0 || c + 1 == cols;
-        for c in (0..cols).filter(|&c| edge(c)) {
+        // Columns 0 and cols − 1; every column of a grid too narrow for an interior.
+        let edge_step = if cols < 3 { 1 } else { cols - 1 };
+        for c in (0..cols).step_by(edge_step) {
             let centre = read(&mid, c);
             if centre[0].is_nan() {
                 continue;

@@ -14,11 +14,11 @@ const CHUNK: usize = 64;
 /// Three planes' rows (x, y, z), or the part of them a chunk reads.
 pub(super) type Row<'a> = [&'a [f32]; 3];
 
-/// `out[i] = !v[i].is_nan()`: whether the neighbour is there (an empty cell has a NaN x).
+/// `out[i] |= !v[i].is_nan()`: marks where a neighbour is there (an empty cell has a NaN x).
 #[inline(always)]
-fn presence(values: &[f32], out: &mut [bool; CHUNK]) {
+fn mark_present(values: &[f32], out: &mut [bool; CHUNK]) {
     for (o, v) in out.iter_mut().zip(values) {
-        *o = !v.is_nan();
+        *o |= !v.is_nan();
     }
 }
 
@@ -52,30 +52,21 @@ fn tangent(
     out: &mut [[f32; CHUNK]; 3],
     has: &mut [bool; CHUNK],
 ) {
-    // A missing row reads as an all-NaN one: its x is a NaN test the selects take from
-    // the centre. Standing in for it, the centre itself gives the same values there
-    // (`from = c`) wherever the centre is filled, and an empty centre gets no normal.
+    // A missing row stands in as the centre, tested on the centre's own component: the
+    // selects then take the centre (`from = c`), as they do for a missing neighbour.
     let (sa, sb) = (a.unwrap_or(centre), b.unwrap_or(centre));
-    let (ax, bx) = (a.map_or(&[][..], |r| r[0]), b.map_or(&[][..], |r| r[0]));
     for (k, o) in out.iter_mut().enumerate() {
-        let (Some(&c), Some(&a), Some(&b)) = (centre.get(k), sa.get(k), sb.get(k)) else {
+        let (Some(&c), Some(&ak), Some(&bk)) = (centre.get(k), sa.get(k), sb.get(k)) else {
             continue;
         };
-        match (ax.is_empty(), bx.is_empty()) {
-            (false, false) => tangent_component((ax, bx), (a, c, b), o),
-            (true, false) => tangent_component((c, bx), (c, c, b), o),
-            (false, true) => tangent_component((ax, c), (a, c, c), o),
-            (true, true) => tangent_component((c, c), (c, c, c), o),
-        }
+        let ax = if a.is_some() { sa[0] } else { c };
+        let bx = if b.is_some() { sb[0] } else { c };
+        tangent_component((ax, bx), (ak, c, bk), o);
     }
-    let present = |x: &[f32], h: &mut [bool; CHUNK]| {
-        for (h, v) in h.iter_mut().zip(x) {
-            *h |= !v.is_nan();
-        }
-    };
     has.fill(false);
-    present(ax, has);
-    present(bx, has);
+    for r in [a, b].into_iter().flatten() {
+        mark_present(r[0], has);
+    }
 }
 
 /// `len` cells of a row from column `from`.
@@ -132,7 +123,7 @@ pub(super) fn interior<'a>(
         tangent(&centre, Some(&left), Some(&right), &mut tu, &mut has_u);
         tangent(&centre, above.as_ref(), below.as_ref(), &mut tv, &mut has_v);
         let mut filled = [false; CHUNK];
-        presence(centre[0], &mut filled);
+        mark_present(centre[0], &mut filled);
         // The cross product, its squared length and the plane test (`grid::normal`).
         let (mut cr, mut len2, mut ok) = ([[0.0f32; CHUNK]; 3], [0.0f32; CHUNK], [false; CHUNK]);
         for j in 0..CHUNK {
