@@ -230,20 +230,35 @@ impl Pass<'_, '_> {
             let footprint = rho * step;
             let gate2 = (gates.max_distance * footprint) * (gates.max_distance * footprint);
             let mut best: Option<(f32, [f32; 3], usize)> = None;
-            let mut consider = |i: usize| {
-                let Some(m) = self.target.point_with_normal(i) else {
-                    return;
-                };
+            let mut consider_point = |i: usize, m: [f32; 3]| {
                 let (dx, dy, dz) = (q.x - m[0], q.y - m[1], q.z - m[2]);
                 let d = dx * dx + dy * dy + dz * dz;
                 if d <= gate2 && best.is_none_or(|b| d < b.0) {
                     best = Some((d, m, i));
                 }
             };
-            if SEARCH {
-                // The cell and its eight neighbours, row by row (wrapping on a spinning
-                // sensor; clamped on a pinhole, where a repeated column is left out).
-                let (r0, r1) = (r.saturating_sub(1), (r + 1).min(rows - 1));
+            // The window's rows (clamped at the grid's first and last).
+            let (r0, r1) = (r.saturating_sub(1), (r + 1).min(rows - 1));
+            if SEARCH && c >= 1 && c + 1 < cols {
+                // Away from the first and last column, each window row is three cells in a
+                // row, read as one run (the cells and the order of the general case below).
+                for rr in r0..=r1 {
+                    let start = rr * cols + c - 1;
+                    let Some([x, y, z, nx]) = self.target.run3(start) else {
+                        continue;
+                    };
+                    for k in 0..3 {
+                        let at = |p: [f32; 3]| p.get(k).copied().unwrap_or(f32::NAN);
+                        let (m, n) = ([at(x), at(y), at(z)], at(nx));
+                        if !m[0].is_nan() && !n.is_nan() {
+                            consider_point(start + k, m);
+                        }
+                    }
+                }
+            } else if SEARCH {
+                // At the first or last column: the cell and its neighbours, row by row
+                // (wrapping on a spinning sensor; clamped on a pinhole, where a repeated
+                // column is left out).
                 let window: [usize; 3] = if WRAPS {
                     [(c + cols - 1) % cols, c, (c + 1) % cols]
                 } else {
@@ -259,11 +274,13 @@ impl Pass<'_, '_> {
                 for rr in r0..=r1 {
                     let row = rr * cols;
                     for &cc in window {
-                        consider(row + cc);
+                        if let Some(m) = self.target.point_with_normal(row + cc) {
+                            consider_point(row + cc, m);
+                        }
                     }
                 }
-            } else {
-                consider(r * cols + c);
+            } else if let Some(m) = self.target.point_with_normal(r * cols + c) {
+                consider_point(r * cols + c, m);
             }
             let Some((_, m, best_cell)) = best else {
                 continue;
@@ -363,4 +380,160 @@ pub fn apply(a: &Transform, d: &Vector6<f64>) -> Transform {
     let v = Vector3::new(d[3] as f32, d[4] as f32, d[5] as f32);
     let r = nalgebra::Rotation3::new(w);
     (r.matrix() * a.0, r * a.1 + v)
+}
+
+#[cfg(test)]
+mod tests {
+    //! [`accumulate`] against the pass written plainly (the window's cells one by one, the
+    //! first nearest within the gate kept), bit for bit, on both sensor kinds: random scans
+    //! with holes, moved by about a cell, so that matches fall on the grids' edge rows and
+    //! columns (and across the spinning grid's seam) as well as inside.
+    use super::super::grid::build;
+    use super::*;
+    use proptest::prelude::*;
+
+    /// The pass as the cells and the order of [`accumulate`]'s window define it.
+    fn plain(pass: &Pass<'_, '_>, search: bool) -> NormalEquations {
+        let Pass {
+            sensor,
+            source,
+            target,
+            a,
+            stride,
+            gates,
+        } = *pass;
+        let (rows, cols) = sensor.dims();
+        let step = sensor.angular_step();
+        let mut out = NormalEquations::empty();
+        let mut h = LowerSums([0.0; 21]);
+        for i in (0..rows * cols).step_by(stride) {
+            let Some(p) = source.point(i) else {
+                continue;
+            };
+            out.sources += 1;
+            let q = a.0 * Vector3::new(p[0], p[1], p[2]) + a.1;
+            let Some((r, c)) = sensor.cell([q.x, q.y, q.z]) else {
+                continue;
+            };
+            let rho = q.norm();
+            let footprint = rho * step;
+            let gate2 = (gates.max_distance * footprint) * (gates.max_distance * footprint);
+            let reach: i64 = if search { 1 } else { 0 };
+            let mut best: Option<(f32, [f32; 3], [f32; 3])> = None;
+            for rr in r as i64 - reach..=r as i64 + reach {
+                for cc in c as i64 - reach..=c as i64 + reach {
+                    let cc = if sensor.wraps() {
+                        cc.rem_euclid(cols as i64)
+                    } else {
+                        cc
+                    };
+                    if rr < 0 || rr >= rows as i64 || cc < 0 || cc >= cols as i64 {
+                        continue;
+                    }
+                    let Some((m, n)) = target.point_normal(rr as usize * cols + cc as usize) else {
+                        continue;
+                    };
+                    let (dx, dy, dz) = (q.x - m[0], q.y - m[1], q.z - m[2]);
+                    let d = dx * dx + dy * dy + dz * dz;
+                    if d <= gate2 && best.is_none_or(|b| d < b.0) {
+                        best = Some((d, m, n));
+                    }
+                }
+            }
+            let Some((_, m, n)) = best else {
+                continue;
+            };
+            let n = Vector3::new(n[0], n[1], n[2]);
+            let res = f64::from(n.dot(&(q - Vector3::new(m[0], m[1], m[2]))));
+            out.add_match(&mut h, &q, &n, res, gates.huber * footprint, rho);
+        }
+        out.h = h.matrix();
+        out
+    }
+
+    /// A scan of `sensor` over rolling ground: one return per cell where `keep` says so.
+    fn scan(sensor: &SensorGrid, depth: &[f32], keep: &[bool]) -> std::vec::Vec<[f32; 3]> {
+        let (rows, cols) = sensor.dims();
+        let mut points = std::vec::Vec::new();
+        for r in 0..rows {
+            for c in 0..cols {
+                let i = r * cols + c;
+                if !keep[i % keep.len()] {
+                    continue;
+                }
+                let range = depth[i % depth.len()];
+                let dir = match *sensor {
+                    SensorGrid::Pinhole { focal, .. } => [
+                        (c as f32 + 0.5 - cols as f32 / 2.0) / focal[0],
+                        (r as f32 + 0.5 - rows as f32 / 2.0) / focal[1],
+                        1.0,
+                    ],
+                    SensorGrid::Spinning {
+                        first_elevation_deg: e0,
+                        elevation_step_deg: de,
+                        ..
+                    } => {
+                        let e = (e0 + de * r as f32).to_radians();
+                        let az = core::f32::consts::TAU * c as f32 / cols as f32;
+                        [e.cos() * az.cos(), e.cos() * az.sin(), e.sin()]
+                    }
+                };
+                points.push(dir.map(|v| v * range));
+            }
+        }
+        points
+    }
+
+    fn grid_of(sensor: &SensorGrid, points: &[[f32; 3]]) -> std::vec::Vec<f32> {
+        let mut g = std::vec![0.0f32; sensor.cells() * super::super::grid::CELL_FLOATS];
+        build(sensor, points, &mut g, None);
+        g
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(96))]
+        #[test]
+        fn the_pass_equals_the_window_cell_by_cell(
+            spinning in any::<bool>(),
+            depth in proptest::collection::vec(8.0f32..12.0, 97),
+            keep_target in proptest::collection::vec(prop_oneof![5 => Just(true), 1 => Just(false)], 89),
+            keep_source in proptest::collection::vec(prop_oneof![5 => Just(true), 1 => Just(false)], 83),
+            angle in [-0.02f32..0.02, -0.02f32..0.02, -0.1f32..0.1],
+            shift in [-0.3f32..0.3, -0.3f32..0.3, -0.3f32..0.3],
+            stride in 1usize..4,
+            search in any::<bool>(),
+        ) {
+            let sensor = if spinning {
+                SensorGrid::Spinning {
+                    rings: 8,
+                    columns: 24,
+                    first_elevation_deg: -15.0,
+                    elevation_step_deg: 2.0,
+                }
+            } else {
+                SensorGrid::Pinhole { width: 14, height: 11, focal: [12.0, 12.0] }
+            };
+            let target = grid_of(&sensor, &scan(&sensor, &depth, &keep_target));
+            let moved: std::vec::Vec<f32> = depth.iter().map(|d| d * 1.01).collect();
+            let source = grid_of(&sensor, &scan(&sensor, &moved, &keep_source));
+            let (target, source) = (
+                Planes::new(&target, sensor.cells()),
+                Planes::new(&source, sensor.cells()),
+            );
+            let rotation = nalgebra::Rotation3::from_scaled_axis(Vector3::from(angle));
+            let a: Transform = (*rotation.matrix(), Vector3::from(shift));
+            let gates = Gates { max_distance: 3.0, huber: 0.1 };
+            let got = accumulate(&sensor, &source, &target, &a, stride, &gates, search);
+            let pass = Pass { sensor: &sensor, source: &source, target: &target, a: &a, stride, gates: &gates };
+            let want = plain(&pass, search);
+            prop_assert!(want.matched > 0);
+            prop_assert_eq!((got.sources, got.matched), (want.sources, want.matched));
+            let bits = |n: &NormalEquations| {
+                let mut v: std::vec::Vec<u64> = n.h.iter().chain(n.g.iter()).map(|x| x.to_bits()).collect();
+                v.extend([n.weight, n.weighted_sq, n.range_sum].map(f64::to_bits));
+                v
+            };
+            prop_assert_eq!(bits(&got), bits(&want));
+        }
+    }
 }

@@ -168,6 +168,20 @@ impl<'a> Planes<'a> {
         (!p[0].is_nan() && !nx.is_nan()).then_some(p)
     }
 
+    /// Three consecutive cells from `i`: their x, y and z, and their normals' x (a cell
+    /// is a match candidate where neither its x nor its normal's x is NaN). None where the
+    /// run leaves the grid: one bounds test per plane for the three cells.
+    #[inline(always)]
+    pub fn run3(&self, i: usize) -> Option<[[f32; 3]; 4]> {
+        let three = |p: &[f32]| -> Option<[f32; 3]> { p.get(i..i + 3)?.try_into().ok() };
+        Some([
+            three(self.xyz[0])?,
+            three(self.xyz[1])?,
+            three(self.xyz[2])?,
+            three(self.normal[0])?,
+        ])
+    }
+
     /// The normal of cell `i`; NaN where it has none.
     #[inline(always)]
     pub fn normal(&self, i: usize) -> [f32; 3] {
