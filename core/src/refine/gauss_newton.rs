@@ -5,8 +5,8 @@
 //! `r = n · (A p − m)`, Huber-weighted. With the left perturbation `A ← exp(δ) A`,
 //! `δ = (ω, v)`, the Jacobian row is `[(A p × n)ᵀ, nᵀ]`.
 
+use super::chunk_cells::{self, Cells, CHUNK, NO_CELL};
 use super::grid::{pinhole_cell, Planes, SensorGrid};
-use super::spinning_cell;
 use crate::triangle::triangle_products;
 use nalgebra::{Matrix6, Vector3, Vector6};
 
@@ -169,11 +169,14 @@ pub fn accumulate(
     };
     let dims = sensor.dims();
     match (*sensor, search) {
+        // The pinhole cell is two divisions: one sample at a time is faster than in chunks
+        // (the lunar refinement took 1.41 ms in chunks against 1.35 ms: gathering the chunk
+        // costs more than the vectorized cells save). The spinning cell's chain is long.
         (SensorGrid::Pinhole { focal, .. }, true) => {
-            pass.run::<true, false>(|q| pinhole_cell(focal, dims, q))
+            pass.run_each::<true>(|q| pinhole_cell(focal, dims, q))
         }
         (SensorGrid::Pinhole { focal, .. }, false) => {
-            pass.run::<false, false>(|q| pinhole_cell(focal, dims, q))
+            pass.run_each::<false>(|q| pinhole_cell(focal, dims, q))
         }
         (
             SensorGrid::Spinning {
@@ -183,11 +186,11 @@ pub fn accumulate(
             },
             search,
         ) => {
-            let cell = |q| spinning_cell::cell(q, dims.0, dims.1, e0, de);
+            let cells = |q: &_, out: &mut _| chunk_cells::spinning(q, dims, e0, de, out);
             if search {
-                pass.run::<true, true>(cell)
+                pass.run_chunked::<true>(cells)
             } else {
-                pass.run::<false, true>(cell)
+                pass.run_chunked::<false>(cells)
             }
         }
     }
@@ -204,16 +207,57 @@ struct Pass<'s, 'g> {
 }
 
 impl Pass<'_, '_> {
-    /// The pass with the 3 × 3 search (`SEARCH`) or the cell alone, on a grid whose columns
-    /// wrap (`WRAPS`, spinning) or are clamped (pinhole), `cell` its formula.
+    /// The pass with the 3 × 3 search (`SEARCH`) or the cell alone on a spinning grid (its
+    /// columns wrap), `cells` its formula for a chunk of points. The samples go a chunk at a
+    /// time: moved into frame k−1, their cells computed together (vectorized,
+    /// [`chunk_cells`]), then matched and summed one by one in order.
     #[inline(always)]
-    fn run<const SEARCH: bool, const WRAPS: bool>(
+    fn run_chunked<const SEARCH: bool>(
+        &self,
+        cells: impl Fn(&[[f32; 3]; CHUNK], &mut Cells),
+    ) -> NormalEquations {
+        let (rows, cols) = self.sensor.dims();
+        let grid = (rows, cols, self.sensor.angular_step());
+        let mut out = NormalEquations::empty();
+        let mut h = LowerSums([0.0; 21]);
+        let (r_a, t_a) = self.a;
+        let mut samples = (0..rows * cols).step_by(self.stride.max(1));
+        let (mut moved, mut lanes) = ([[0.0f32; 3]; CHUNK], Cells::new());
+        loop {
+            let mut count = 0;
+            for slot in moved.iter_mut() {
+                let Some(p) = samples.by_ref().find_map(|i| self.source.point(i)) else {
+                    break;
+                };
+                out.sources += 1;
+                let q = r_a * Vector3::new(p[0], p[1], p[2]) + t_a;
+                *slot = [q.x, q.y, q.z];
+                count += 1;
+            }
+            if count == 0 {
+                break;
+            }
+            cells(&moved, &mut lanes);
+            for ((q, &r), &c) in moved.iter().zip(&lanes.row).zip(&lanes.col).take(count) {
+                self.add_sample::<SEARCH, true>(&mut out, &mut h, grid, q, r, c);
+            }
+            if count < CHUNK {
+                break;
+            }
+        }
+        out.h = h.matrix();
+        out
+    }
+
+    /// The pass on a pinhole grid (its columns clamped), one sample at a time with the
+    /// scalar `cell`.
+    #[inline(always)]
+    fn run_each<const SEARCH: bool>(
         &self,
         cell: impl Fn([f32; 3]) -> Option<(usize, usize)>,
     ) -> NormalEquations {
         let (rows, cols) = self.sensor.dims();
-        let step = self.sensor.angular_step();
-        let gates = self.gates;
+        let grid = (rows, cols, self.sensor.angular_step());
         let mut out = NormalEquations::empty();
         let mut h = LowerSums([0.0; 21]);
         let (r_a, t_a) = self.a;
@@ -223,75 +267,98 @@ impl Pass<'_, '_> {
             };
             out.sources += 1;
             let q = r_a * Vector3::new(p[0], p[1], p[2]) + t_a;
-            let Some((r, c)) = cell([q.x, q.y, q.z]) else {
-                continue;
-            };
-            let rho = q.norm();
-            let footprint = rho * step;
-            let gate2 = (gates.max_distance * footprint) * (gates.max_distance * footprint);
-            let mut best: Option<(f32, [f32; 3], usize)> = None;
-            let mut consider_point = |i: usize, m: [f32; 3]| {
-                let (dx, dy, dz) = (q.x - m[0], q.y - m[1], q.z - m[2]);
-                let d = dx * dx + dy * dy + dz * dz;
-                if d <= gate2 && best.is_none_or(|b| d < b.0) {
-                    best = Some((d, m, i));
-                }
-            };
-            // The window's rows (clamped at the grid's first and last).
-            let (r0, r1) = (r.saturating_sub(1), (r + 1).min(rows - 1));
-            if SEARCH && c >= 1 && c + 1 < cols {
-                // Away from the first and last column, each window row is three cells in a
-                // row, read as one run (the cells and the order of the general case below).
-                for rr in r0..=r1 {
-                    let start = rr * cols + c - 1;
-                    let Some([x, y, z, nx]) = self.target.run3(start) else {
-                        continue;
-                    };
-                    for k in 0..3 {
-                        let at = |p: [f32; 3]| p.get(k).copied().unwrap_or(f32::NAN);
-                        let (m, n) = ([at(x), at(y), at(z)], at(nx));
-                        if !m[0].is_nan() && !n.is_nan() {
-                            consider_point(start + k, m);
-                        }
-                    }
-                }
-            } else if SEARCH {
-                // At the first or last column: the cell and its neighbours, row by row
-                // (wrapping on a spinning sensor; clamped on a pinhole, where a repeated
-                // column is left out).
-                let window: [usize; 3] = if WRAPS {
-                    [(c + cols - 1) % cols, c, (c + 1) % cols]
-                } else {
-                    [c.saturating_sub(1), c, (c + 1).min(cols - 1)]
-                };
-                let window = if WRAPS {
-                    &window[..]
-                } else {
-                    window
-                        .get(usize::from(c == 0)..3 - usize::from(c + 1 == cols))
-                        .unwrap_or(&[])
-                };
-                for rr in r0..=r1 {
-                    let row = rr * cols;
-                    for &cc in window {
-                        if let Some(m) = self.target.point_with_normal(row + cc) {
-                            consider_point(row + cc, m);
-                        }
-                    }
-                }
-            } else if let Some(m) = self.target.point_with_normal(r * cols + c) {
-                consider_point(r * cols + c, m);
+            let q = [q.x, q.y, q.z];
+            if let Some((r, c)) = cell(q) {
+                // Validated: at most 65,535 rows and columns.
+                self.add_sample::<SEARCH, false>(&mut out, &mut h, grid, &q, r as u32, c as u32);
             }
-            let Some((_, m, best_cell)) = best else {
-                continue;
-            };
-            let n = self.target.normal(best_cell);
-            let n = Vector3::new(n[0], n[1], n[2]);
-            let res = f64::from(n.dot(&(q - Vector3::new(m[0], m[1], m[2]))));
-            out.add_match(&mut h, &q, &n, res, gates.huber * footprint, rho);
         }
         out.h = h.matrix();
         out
+    }
+
+    /// One moved sample `q` in cell (`r`, `c`) (`r` [`NO_CELL`]: off the grid) of a grid of
+    /// `rows × cols` cells `step` radians apart, whose columns wrap (`WRAPS`) or not: its
+    /// match and its term.
+    #[inline(always)]
+    fn add_sample<const SEARCH: bool, const WRAPS: bool>(
+        &self,
+        out: &mut NormalEquations,
+        h: &mut LowerSums,
+        (rows, cols, step): (usize, usize, f32),
+        q: &[f32; 3],
+        r: u32,
+        c: u32,
+    ) {
+        let gates = self.gates;
+        if r == NO_CELL {
+            return;
+        }
+        let (r, c) = (r as usize, c as usize);
+        let q = Vector3::new(q[0], q[1], q[2]);
+        let rho = q.norm();
+        let footprint = rho * step;
+        let gate2 = (gates.max_distance * footprint) * (gates.max_distance * footprint);
+        let mut best: Option<(f32, [f32; 3], usize)> = None;
+        let mut consider_point = |i: usize, m: [f32; 3]| {
+            let (dx, dy, dz) = (q.x - m[0], q.y - m[1], q.z - m[2]);
+            let d = dx * dx + dy * dy + dz * dz;
+            if d <= gate2 && best.is_none_or(|b| d < b.0) {
+                best = Some((d, m, i));
+            }
+        };
+        // The window's rows (clamped at the grid's first and last).
+        let (r0, r1) = (r.saturating_sub(1), (r + 1).min(rows - 1));
+        if SEARCH && c >= 1 && c + 1 < cols {
+            // Away from the first and last column, each window row is three cells in a
+            // row, read as one run (the cells and the order of the general case below).
+            for rr in r0..=r1 {
+                let start = rr * cols + c - 1;
+                let Some([x, y, z, nx]) = self.target.run3(start) else {
+                    continue;
+                };
+                for k in 0..3 {
+                    let at = |p: [f32; 3]| p.get(k).copied().unwrap_or(f32::NAN);
+                    let (m, n) = ([at(x), at(y), at(z)], at(nx));
+                    if !m[0].is_nan() && !n.is_nan() {
+                        consider_point(start + k, m);
+                    }
+                }
+            }
+        } else if SEARCH {
+            // At the first or last column: the cell and its neighbours, row by row
+            // (wrapping on a spinning sensor; clamped on a pinhole, where a repeated
+            // column is left out).
+            let window: [usize; 3] = if WRAPS {
+                [(c + cols - 1) % cols, c, (c + 1) % cols]
+            } else {
+                [c.saturating_sub(1), c, (c + 1).min(cols - 1)]
+            };
+            let window = if WRAPS {
+                &window[..]
+            } else {
+                window
+                    .get(usize::from(c == 0)..3 - usize::from(c + 1 == cols))
+                    .unwrap_or(&[])
+            };
+            for rr in r0..=r1 {
+                let row = rr * cols;
+                for &cc in window {
+                    if let Some(m) = self.target.point_with_normal(row + cc) {
+                        consider_point(row + cc, m);
+                    }
+                }
+            }
+        } else if let Some(m) = self.target.point_with_normal(r * cols + c) {
+            consider_point(r * cols + c, m);
+        }
+        let Some((_, m, best_cell)) = best else {
+            return;
+        };
+        let n = self.target.normal(best_cell);
+        let n = Vector3::new(n[0], n[1], n[2]);
+        let res = f64::from(n.dot(&(q - Vector3::new(m[0], m[1], m[2]))));
+        out.add_match(h, &q, &n, res, gates.huber * footprint, rho);
     }
 }
 

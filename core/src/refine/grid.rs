@@ -12,6 +12,8 @@
 
 use libm::sqrtf;
 
+use super::chunk_cells;
+
 /// Floats per cell: the point (x, y, z) and its unit normal (nx, ny, nz); NaN x: empty.
 /// They are stored as planes ([`Planes`]), not interleaved.
 pub const CELL_FLOATS: usize = 6;
@@ -103,6 +105,27 @@ impl SensorGrid {
                 elevation_step_deg,
                 ..
             } => super::spinning_cell::cell(p, rows, cols, first_elevation_deg, elevation_step_deg),
+        }
+    }
+}
+
+impl SensorGrid {
+    /// [`SensorGrid::cell`] of a chunk of points at once (the row [`chunk_cells::NO_CELL`]
+    /// off the grid), computed in vectorized loops ([`chunk_cells`]).
+    #[inline(always)]
+    pub(super) fn cells_of_chunk(
+        &self,
+        points: &[[f32; 3]; chunk_cells::CHUNK],
+        out: &mut chunk_cells::Cells,
+    ) {
+        let dims = self.dims();
+        match *self {
+            SensorGrid::Pinhole { focal, .. } => chunk_cells::pinhole(focal, dims, points, out),
+            SensorGrid::Spinning {
+                first_elevation_deg,
+                elevation_step_deg,
+                ..
+            } => chunk_cells::spinning(points, dims, first_elevation_deg, elevation_step_deg, out),
         }
     }
 }
@@ -275,22 +298,42 @@ pub fn build(
     let (xs, rest) = xyz.split_at_mut(xyz.len().min(cells));
     let (ys, zs) = rest.split_at_mut(rest.len().min(cells));
     let mut filled = 0;
-    for &p in points {
-        if !p.iter().all(|v| v.is_finite()) {
-            continue;
+    // A chunk of points at a time: their cells in vectorized loops, then the writes point
+    // by point, in the points' order (the nearest return per cell, the first of equals).
+    let (mut moved, mut lanes) = (
+        [[f32::NAN; 3]; chunk_cells::CHUNK],
+        chunk_cells::Cells::new(),
+    );
+    for chunk in points.chunks(chunk_cells::CHUNK) {
+        for (m, &p) in moved.iter_mut().zip(chunk) {
+            *m = if p.iter().all(|v| v.is_finite()) {
+                sweep.map_or(p, |s| s.apply(p))
+            } else {
+                // Not a point: no cell, and never written.
+                [f32::NAN; 3]
+            };
         }
-        let p = sweep.map_or(p, |m| m.apply(p));
-        let Some((r, c)) = sensor.cell(p) else {
-            continue;
-        };
-        let i = r * cols + c;
-        let (Some(x), Some(y), Some(z)) = (xs.get_mut(i), ys.get_mut(i), zs.get_mut(i)) else {
-            continue;
-        };
-        let empty = x.is_nan();
-        if empty || norm2(p) < *x * *x + *y * *y + *z * *z {
-            filled += usize::from(empty);
-            (*x, *y, *z) = (p[0], p[1], p[2]);
+        // Lanes past a short last chunk keep the previous chunk's points; they are never
+        // written either.
+        sensor.cells_of_chunk(&moved, &mut lanes);
+        for ((&p, &r), &c) in moved
+            .iter()
+            .zip(&lanes.row)
+            .zip(&lanes.col)
+            .take(chunk.len())
+        {
+            if r == chunk_cells::NO_CELL || p[0].is_nan() {
+                continue;
+            }
+            let i = r as usize * cols + c as usize;
+            let (Some(x), Some(y), Some(z)) = (xs.get_mut(i), ys.get_mut(i), zs.get_mut(i)) else {
+                continue;
+            };
+            let empty = x.is_nan();
+            if empty || norm2(p) < *x * *x + *y * *y + *z * *z {
+                filled += usize::from(empty);
+                (*x, *y, *z) = (p[0], p[1], p[2]);
+            }
         }
     }
     let planes: [&[f32]; 3] = [xs, ys, zs];

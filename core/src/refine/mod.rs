@@ -26,6 +26,7 @@
 //! A refinement that cannot be trusted is not applied: the result says why and the network's
 //! pose stands ([`Refined::applied`]).
 
+mod chunk_cells;
 pub mod deskew;
 pub mod gauss_newton;
 pub mod grid;

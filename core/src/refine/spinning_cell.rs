@@ -51,7 +51,7 @@ fn atan_unit(t: f32) -> f32 {
 /// `atan2(y, x)` in `[−π, π]` within 1e-6 rad, for finite `x`, `y` not both zero. The
 /// octant's corrections are selects.
 #[inline(always)]
-fn atan2_approx(y: f32, x: f32) -> f32 {
+pub(super) fn atan2_approx(y: f32, x: f32) -> f32 {
     let (ax, ay) = (x.abs(), y.abs());
     let r = atan_unit(ax.min(ay) / ax.max(ay));
     let r = if ay > ax { FRAC_PI_2 - r } else { r };
@@ -63,22 +63,59 @@ fn atan2_approx(y: f32, x: f32) -> f32 {
     }
 }
 
-/// The bin of coordinate `t` (bin `k` is `[k − ½, k + ½)`), when `t` is clear of a bin
-/// boundary by `margin`: `Some(k)` with `k ≥ 0` (a coordinate below −½ is no bin), `None`
-/// where the fast path cannot decide. The caller range-checks `k`.
+/// The fast path's decision on coordinate `t` (bin `k` is `[k − ½, k + ½)`): below bin 0
+/// (`off`), or `decided` with bin `k` when `t` is clear of a bin boundary by `margin`; neither
+/// where the fast path cannot decide. Written without a branch, so that it also serves a
+/// vectorized chunk of points ([`super::chunk_cells`]); `k` is meaningless unless `decided`,
+/// and the caller range-checks it.
+#[derive(Copy, Clone)]
+pub(super) struct BinLane {
+    pub(super) off: bool,
+    pub(super) decided: bool,
+    pub(super) k: u32,
+}
+
 #[inline(always)]
-fn clear_bin(t: f32, margin: f32) -> Option<Result<u32, ()>> {
+pub(super) fn clear_bin_lane(t: f32, margin: f32) -> BinLane {
     let u = t + 0.5;
-    if u < -margin {
-        return Some(Err(()));
-    }
-    if u.is_nan() || u < margin || u >= 16_777_216.0 {
-        return None;
-    }
-    // u > 0 and below 2^24, so the truncation is the floor and fits.
-    let k = u as u32;
+    let off = u < -margin;
+    let undecidable = u.is_nan() | (u < margin) | (u >= 16_777_216.0);
+    // Where decided, u > 0 and below 2^24: the truncation is the floor, exact through i32.
+    let k = u as i32;
     let frac = u - k as f32;
-    (frac >= margin && frac <= 1.0 - margin).then_some(Ok(k))
+    BinLane {
+        off,
+        decided: !off & !undecidable & (frac >= margin) & (frac <= 1.0 - margin),
+        k: k as u32,
+    }
+}
+
+/// The constants of the fast path on one grid: bins per radian (divisions off the data's
+/// dependency chain, hoisted out of the loops), the ring's offset, and the margins.
+pub(super) struct Margins {
+    pub(super) rings_per_rad: f32,
+    pub(super) ring_offset: f32,
+    pub(super) cols_per_rad: f32,
+    /// The ring's margin is `ring_base + relative · (|ring_t| + rows)`.
+    pub(super) ring_base: f32,
+    pub(super) relative: f32,
+    pub(super) col_margin: f32,
+}
+
+#[inline(always)]
+pub(super) fn bin_margins(
+    cols_f: f32,
+    first_elevation_deg: f32,
+    elevation_step_deg: f32,
+) -> Margins {
+    Margins {
+        rings_per_rad: (180.0 / PI) / elevation_step_deg,
+        ring_offset: first_elevation_deg / elevation_step_deg,
+        cols_per_rad: cols_f / TAU,
+        ring_base: BIN_MARGIN,
+        relative: RELATIVE_MARGIN,
+        col_margin: BIN_MARGIN + RELATIVE_MARGIN * cols_f,
+    }
 }
 
 /// The (ring, column) of `p` on a spinning grid: the exact formula's result, computed
@@ -97,31 +134,32 @@ pub(super) fn cell(
         return exact(p, rows, cols, first_elevation_deg, elevation_step_deg);
     }
     let (rows_f, cols_f) = (rows as f32, cols as f32);
-    // Bins per radian: divisions off the data's dependency chain (hoisted out of a loop).
-    let (rings_per_rad, cols_per_rad) = ((180.0 / PI) / elevation_step_deg, cols_f / TAU);
-    let ring_t = atan2_approx(z, rxy) * rings_per_rad - first_elevation_deg / elevation_step_deg;
-    let ring_margin = BIN_MARGIN + RELATIVE_MARGIN * (ring_t.abs() + rows_f);
-    let ring = match clear_bin(ring_t, ring_margin) {
-        Some(Ok(k)) if (k as usize) < rows => k as usize,
-        Some(_) => return None,
-        None => return exact(p, rows, cols, first_elevation_deg, elevation_step_deg),
-    };
+    let m = bin_margins(cols_f, first_elevation_deg, elevation_step_deg);
+    let ring_t = atan2_approx(z, rxy) * m.rings_per_rad - m.ring_offset;
+    let ring_margin = m.ring_base + m.relative * (ring_t.abs() + rows_f);
+    let ring = clear_bin_lane(ring_t, ring_margin);
+    if ring.off || (ring.decided && ring.k as usize >= rows) {
+        return None;
+    }
+    if !ring.decided {
+        return exact(p, rows, cols, first_elevation_deg, elevation_step_deg);
+    }
     let a = atan2_approx(y, x);
-    let mut col_t = a * cols_per_rad;
+    let mut col_t = a * m.cols_per_rad;
     if col_t < 0.0 {
         col_t += cols_f;
     }
-    let col_margin = BIN_MARGIN + RELATIVE_MARGIN * cols_f;
-    match clear_bin(col_t, col_margin) {
+    let col = clear_bin_lane(col_t, m.col_margin);
+    if col.decided {
         // Column `cols` is column 0 (the bin around a full turn).
-        Some(Ok(k)) => {
-            let k = k as usize;
-            let col = if k >= cols { k - cols } else { k };
-            (col < cols).then_some((ring, col))
-        }
-        Some(Err(())) => None,
-        None => exact(p, rows, cols, first_elevation_deg, elevation_step_deg),
+        let k = col.k as usize;
+        let c = if k >= cols { k - cols } else { k };
+        return (c < cols).then_some((ring.k as usize, c));
     }
+    if col.off {
+        return None;
+    }
+    exact(p, rows, cols, first_elevation_deg, elevation_step_deg)
 }
 
 /// The formula of [`super::grid`]: ring `round((e − e_0)/Δe)` of the elevation
