@@ -207,6 +207,14 @@ struct Pass<'s, 'g> {
 }
 
 impl Pass<'_, '_> {
+    /// A pass's start: the grid (rows, columns, angular step) and empty sums.
+    #[inline(always)]
+    fn start(&self) -> ((usize, usize, f32), NormalEquations, LowerSums) {
+        let (rows, cols) = self.sensor.dims();
+        let grid = (rows, cols, self.sensor.angular_step());
+        (grid, NormalEquations::empty(), LowerSums([0.0; 21]))
+    }
+
     /// The pass with the 3 × 3 search (`SEARCH`) or the cell alone on a spinning grid (its
     /// columns wrap), `cells` its formula for a chunk of points. The samples go a chunk at a
     /// time: moved into frame k−1, their cells computed together (vectorized,
@@ -216,12 +224,9 @@ impl Pass<'_, '_> {
         &self,
         cells: impl Fn(&[[f32; 3]; CHUNK], &mut Cells),
     ) -> NormalEquations {
-        let (rows, cols) = self.sensor.dims();
-        let grid = (rows, cols, self.sensor.angular_step());
-        let mut out = NormalEquations::empty();
-        let mut h = LowerSums([0.0; 21]);
+        let (grid, mut out, mut h) = self.start();
         let (r_a, t_a) = self.a;
-        let mut samples = (0..rows * cols).step_by(self.stride.max(1));
+        let mut samples = (0..grid.0 * grid.1).step_by(self.stride.max(1));
         let (mut moved, mut lanes) = ([[0.0f32; 3]; CHUNK], Cells::new());
         loop {
             let mut count = 0;
@@ -256,12 +261,9 @@ impl Pass<'_, '_> {
         &self,
         cell: impl Fn([f32; 3]) -> Option<(usize, usize)>,
     ) -> NormalEquations {
-        let (rows, cols) = self.sensor.dims();
-        let grid = (rows, cols, self.sensor.angular_step());
-        let mut out = NormalEquations::empty();
-        let mut h = LowerSums([0.0; 21]);
+        let (grid, mut out, mut h) = self.start();
         let (r_a, t_a) = self.a;
-        for i in (0..rows * cols).step_by(self.stride.max(1)) {
+        for i in (0..grid.0 * grid.1).step_by(self.stride.max(1)) {
             let Some(p) = self.source.point(i) else {
                 continue;
             };
