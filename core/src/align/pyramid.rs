@@ -39,17 +39,25 @@ pub fn masked_pool(
         let block = src
             .get(row_ix * p * cols..(row_ix + 1) * p * cols)
             .ok_or(Error::BufferSize)?;
-        for (k, (v, m)) in vrow.iter_mut().zip(mrow.iter_mut()).enumerate() {
-            let (mut sum_vm, mut sum_m) = (0.0f32, 0.0f32);
-            for line in block.chunks_exact(cols) {
-                for s in line.get(k * p..(k + 1) * p).ok_or(Error::BufferSize)? {
+        // The cells' sums build in the output row (`vrow` the masked values', `mrow` the
+        // returns'), a cell's pixels added row by row and left to right as one cell at a
+        // time would: the pixel at offset `j` of every cell of the row in one loop, which
+        // vectorizes.
+        vrow.fill(0.0);
+        mrow.fill(0.0);
+        for line in block.chunks_exact(cols) {
+            for j in 0..p {
+                let pixels = line.iter().skip(j).step_by(p);
+                for ((sum_vm, sum_m), s) in vrow.iter_mut().zip(mrow.iter_mut()).zip(pixels) {
                     let present = if *s > 0.0 { 1.0 } else { 0.0 };
-                    sum_vm += *s * present;
-                    sum_m += present;
+                    *sum_vm += *s * present;
+                    *sum_m += present;
                 }
             }
-            let cm = sum_m / cell;
-            *v = (sum_vm / cell) / cm.max(floor);
+        }
+        for (v, m) in vrow.iter_mut().zip(mrow.iter_mut()) {
+            let cm = *m / cell;
+            *v = (*v / cell) / cm.max(floor);
             *m = if cm > 0.0 { 1.0 } else { 0.0 };
         }
     }
@@ -59,6 +67,53 @@ pub fn masked_pool(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    /// One cell at a time: its pixels row by row, left to right.
+    fn cell_by_cell(
+        src: &[f32],
+        cols: usize,
+        p: usize,
+    ) -> (std::vec::Vec<f32>, std::vec::Vec<f32>) {
+        let (lh, lw) = (src.len() / cols / p, cols / p);
+        let cell = (p * p) as f32;
+        let (mut v, mut m) = (std::vec::Vec::new(), std::vec::Vec::new());
+        for r in 0..lh {
+            for k in 0..lw {
+                let (mut sum_vm, mut sum_m) = (0.0f32, 0.0f32);
+                for line in 0..p {
+                    for j in 0..p {
+                        let s = src[(r * p + line) * cols + k * p + j];
+                        let present = if s > 0.0 { 1.0 } else { 0.0 };
+                        sum_vm += s * present;
+                        sum_m += present;
+                    }
+                }
+                let cm = sum_m / cell;
+                v.push((sum_vm / cell) / cm.max(1.0 / cell));
+                m.push(if cm > 0.0 { 1.0 } else { 0.0 });
+            }
+        }
+        (v, m)
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn the_pool_is_the_cell_by_cell_pool(
+            p in 2usize..5,
+            (lh, lw) in (1usize..6, 1usize..6),
+            pixels in proptest::collection::vec(prop_oneof![3 => 0.0f32..30.0, 1 => proptest::strategy::Just(0.0f32)], 900),
+        ) {
+            let cols = lw * p;
+            let src = &pixels[..lh * p * cols];
+            let (mut v, mut m) = (std::vec![0.0f32; lh * lw], std::vec![0.0f32; lh * lw]);
+            masked_pool(src, cols, p, &mut v, &mut m).unwrap();
+            let (want_v, want_m) = cell_by_cell(src, cols, p);
+            let bits = |x: &[f32]| x.iter().map(|v| v.to_bits()).collect::<std::vec::Vec<_>>();
+            proptest::prop_assert_eq!(bits(&v), bits(&want_v));
+            proptest::prop_assert_eq!(bits(&m), bits(&want_m));
+        }
+    }
 
     #[test]
     fn a_cell_is_the_mean_of_its_returns_and_the_mask_marks_any_return() {

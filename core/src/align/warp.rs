@@ -72,6 +72,31 @@ impl Taps {
         Taps { taps }
     }
 
+    /// The taps with a weight as runs over a whole axis of `n`, in [`Taps::of`]'s order:
+    /// the outputs `k` whose source `j = k − offset` lies on the axis, and those sources
+    /// with the tap's weight. Output `k` gets the same (source, weight) pairs, in the same
+    /// order, as [`Taps::of`] gives it.
+    fn runs(&self, n: usize) -> impl Iterator<Item = (core::ops::Range<usize>, Run)> + '_ {
+        self.taps.iter().filter_map(move |&(off, w)| {
+            let n = i64::try_from(n).ok()?;
+            // Outputs k in [max(off, 0), min(n + off, n)), sources k − off.
+            let (lo, hi) = (off.max(0), (n + off).min(n));
+            let (from, to) = (
+                usize::try_from(lo - off).ok()?,
+                usize::try_from(hi - off).ok()?,
+            );
+            let (lo, hi) = (usize::try_from(lo).ok()?, usize::try_from(hi).ok()?);
+            (w > 0.0 && lo < hi).then_some((
+                lo..hi,
+                Run {
+                    from,
+                    to,
+                    weight: w,
+                },
+            ))
+        })
+    }
+
     /// The (source, weight) pairs of output `i` on an axis of `n`.
     #[inline]
     fn of(&self, i: usize, n: usize) -> impl Iterator<Item = (usize, f32)> + '_ {
@@ -80,6 +105,13 @@ impl Taps {
             (w > 0.0).then_some((j, w))
         })
     }
+}
+
+/// The sources of one tap's run: `from..to` on the axis, and the tap's weight.
+struct Run {
+    from: usize,
+    to: usize,
+    weight: f32,
 }
 
 /// Warps `value` and `mask` (`rows × cols`) by `(u_r, u_c)` pixels of this level into
@@ -124,7 +156,10 @@ pub fn warp(
             }
         }
     }
-    // Columns: out[i, k] = Σ_l rv[i, l] · W_c[k, l]; then normalized and weighted.
+    // Columns: out[i, k] = Σ_l rv[i, l] · W_c[k, l]; then normalized and weighted. Tap by
+    // tap over the whole row (a shifted row times the tap's weight, which vectorizes), in
+    // the taps' order, so that every pixel adds the same products in the same order as
+    // one pixel at a time; the sums build in the output rows.
     let col_taps = Taps::new(u[1]);
     let ov = out.value.get_mut(..len).ok_or(Error::BufferSize)?;
     let ow = out.weight.get_mut(..len).ok_or(Error::BufferSize)?;
@@ -133,12 +168,25 @@ pub fn warp(
         .zip(rm.chunks_exact(cols))
         .zip(ov.chunks_exact_mut(cols).zip(ow.chunks_exact_mut(cols)))
     {
-        for (k, (dv, dw)) in dst_v.iter_mut().zip(dst_w.iter_mut()).enumerate() {
-            let (mut v, mut m) = (0.0f32, 0.0f32);
-            for (l, wt) in col_taps.of(k, cols) {
-                v += src_v.get(l).copied().unwrap_or(0.0) * wt;
-                m += src_m.get(l).copied().unwrap_or(0.0) * wt;
+        dst_v.fill(0.0);
+        dst_w.fill(0.0);
+        for (dst, src) in col_taps.runs(cols) {
+            let wt = src.weight;
+            let (Some(sv), Some(sm), Some(dv), Some(dm)) = (
+                src_v.get(src.from..src.to),
+                src_m.get(src.from..src.to),
+                dst_v.get_mut(dst.clone()),
+                dst_w.get_mut(dst),
+            ) else {
+                return Err(Error::BufferSize);
+            };
+            for ((dv, dm), (sv, sm)) in dv.iter_mut().zip(dm.iter_mut()).zip(sv.iter().zip(sm)) {
+                *dv += *sv * wt;
+                *dm += *sm * wt;
             }
+        }
+        for (dv, dw) in dst_v.iter_mut().zip(dst_w.iter_mut()) {
+            let (v, m) = (*dv, *dw);
             *dv = v / m.max(1.0e-3);
             *dw = ((m - 0.9) * 10.0).clamp(0.0, 1.0);
         }
@@ -171,6 +219,66 @@ mod tests {
                     .collect();
                 assert_eq!(sparse, full, "u {u} row {i}");
             }
+        }
+    }
+
+    /// The warp written pixel by pixel with [`Taps::of`] on both axes (the graph's
+    /// W_r · a · W_c ᵀ, each output adding its taps' products in order).
+    fn pixel_by_pixel(
+        value: &[f32],
+        mask: &[f32],
+        (rows, cols): (usize, usize),
+        u: [f32; 2],
+    ) -> (std::vec::Vec<f32>, std::vec::Vec<f32>) {
+        let (rt, ct) = (Taps::new(u[0]), Taps::new(u[1]));
+        let row_pass = |src: &[f32]| -> std::vec::Vec<f32> {
+            let mut out = std::vec![0.0f32; rows * cols];
+            for i in 0..rows {
+                for c in 0..cols {
+                    for (j, w) in rt.of(i, rows) {
+                        out[i * cols + c] += w * src[j * cols + c];
+                    }
+                }
+            }
+            out
+        };
+        let (rv, rm) = (row_pass(value), row_pass(mask));
+        let (mut v, mut wt) = (
+            std::vec![0.0f32; rows * cols],
+            std::vec![0.0f32; rows * cols],
+        );
+        for i in 0..rows {
+            for k in 0..cols {
+                let (mut a, mut m) = (0.0f32, 0.0f32);
+                for (l, w) in ct.of(k, cols) {
+                    a += rv[i * cols + l] * w;
+                    m += rm[i * cols + l] * w;
+                }
+                v[i * cols + k] = a / m.max(1.0e-3);
+                wt[i * cols + k] = ((m - 0.9) * 10.0).clamp(0.0, 1.0);
+            }
+        }
+        (v, wt)
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn the_warp_is_the_pixel_by_pixel_warp(
+            rows in 3usize..12,
+            cols in 3usize..12,
+            cells in proptest::collection::vec((0.0f32..3.0, proptest::bool::weighted(0.8)), 144),
+            u in [-4.0f32..4.0, -4.0f32..4.0],
+        ) {
+            let n = rows * cols;
+            let mask: std::vec::Vec<f32> = cells[..n].iter().map(|c| if c.1 { 1.0 } else { 0.0 }).collect();
+            let value: std::vec::Vec<f32> = cells[..n].iter().zip(&mask).map(|(c, m)| c.0 * m).collect();
+            let mut storage = std::vec![0.0f32; 4 * n];
+            let mut s = Scratch::new(&mut storage, n).unwrap();
+            warp(&value, &mask, rows, cols, u, &mut s).unwrap();
+            let (v, w) = pixel_by_pixel(&value, &mask, (rows, cols), u);
+            let bits = |x: &[f32]| x.iter().map(|v| v.to_bits()).collect::<std::vec::Vec<_>>();
+            proptest::prop_assert_eq!(bits(&s.value[..n]), bits(&v));
+            proptest::prop_assert_eq!(bits(&s.weight[..n]), bits(&w));
         }
     }
 
