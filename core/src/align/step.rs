@@ -53,7 +53,38 @@ struct Stencil<'a> {
     left: &'a [f32],
 }
 
+/// One pixel of a [`Stencil`]: its value and its four neighbours'.
+#[derive(Copy, Clone)]
+struct Pixel {
+    mid: f32,
+    down: f32,
+    up: f32,
+    right: f32,
+    left: f32,
+}
+
 impl<'a> Stencil<'a> {
+    /// The stencil pixel by pixel, along the row.
+    #[inline(always)]
+    fn pixels(&self) -> impl Iterator<Item = Pixel> + 'a {
+        let Stencil {
+            mid,
+            down,
+            up,
+            right,
+            left,
+        } = *self;
+        mid.iter().zip(down).zip(up).zip(right).zip(left).map(
+            |((((&mid, &down), &up), &right), &left)| Pixel {
+                mid,
+                down,
+                up,
+                right,
+                left,
+            },
+        )
+    }
+
     fn of(map: &'a [f32], i: usize, cols: usize) -> Option<Stencil<'a>> {
         let row = |r: usize, from: usize| map.get(r * cols + from..r * cols + from + cols - 2);
         Some(Stencil {
@@ -95,34 +126,25 @@ fn row_terms(
     let n = Stencil::of(newer.value, i, cols)?;
     let len = cols - 2;
     let ok = t.ok.get_mut(..len)?;
-    for (k, o) in ok.iter_mut().enumerate() {
-        let g = |s: &[f32]| s.get(k).copied().unwrap_or(0.0);
-        *o = g(mw.mid)
-            * g(mw.down)
-            * g(mw.up)
-            * g(mw.right)
-            * g(mw.left)
-            * g(mn.mid)
-            * g(mn.down)
-            * g(mn.up)
-            * g(mn.right)
-            * g(mn.left);
+    // Each stencil row is exactly `len` long: zipped, the loops have no bounds test and
+    // vectorize.
+    for (o, (w, n)) in ok.iter_mut().zip(mw.pixels().zip(mn.pixels())) {
+        *o = w.mid * w.down * w.up * w.right * w.left * n.mid * n.down * n.up * n.right * n.left;
     }
     let (gx, gy, d) = (
         t.gx.get_mut(..len)?,
         t.gy.get_mut(..len)?,
         t.d.get_mut(..len)?,
     );
-    for (k, ((gx, gy), d)) in gx
+    for (((gx, gy), d), (a, n)) in gx
         .iter_mut()
         .zip(gy.iter_mut())
         .zip(d.iter_mut())
-        .enumerate()
+        .zip(a.pixels().zip(n.pixels()))
     {
-        let g = |s: &[f32]| s.get(k).copied().unwrap_or(0.0);
-        *gx = (g(a.down) - g(a.up) + g(n.down) - g(n.up)) * 0.25 / p;
-        *gy = (g(a.right) - g(a.left) + g(n.right) - g(n.left)) * 0.25 / p;
-        *d = g(n.mid) - g(a.mid);
+        *gx = (a.down - a.up + n.down - n.up) * 0.25 / p;
+        *gy = (a.right - a.left + n.right - n.left) * 0.25 / p;
+        *d = n.mid - a.mid;
     }
     Some(())
 }
