@@ -244,7 +244,11 @@ impl Pass<'_, '_> {
             }
             cells(&moved, &mut lanes);
             for ((q, &r), &c) in moved.iter().zip(&lanes.row).zip(&lanes.col).take(count) {
-                self.add_sample::<SEARCH, true>(&mut out, &mut h, grid, q, r, c);
+                if r != NO_CELL {
+                    let q = Vector3::new(q[0], q[1], q[2]);
+                    let cell = (r as usize, c as usize);
+                    self.add_sample::<SEARCH, true>(&mut out, &mut h, grid, &q, cell);
+                }
             }
             if count < CHUNK {
                 break;
@@ -269,35 +273,26 @@ impl Pass<'_, '_> {
             };
             out.sources += 1;
             let q = r_a * Vector3::new(p[0], p[1], p[2]) + t_a;
-            let q = [q.x, q.y, q.z];
-            if let Some((r, c)) = cell(q) {
-                // Validated: at most 65,535 rows and columns.
-                self.add_sample::<SEARCH, false>(&mut out, &mut h, grid, &q, r as u32, c as u32);
+            if let Some(cell) = cell([q.x, q.y, q.z]) {
+                self.add_sample::<SEARCH, false>(&mut out, &mut h, grid, &q, cell);
             }
         }
         out.h = h.matrix();
         out
     }
 
-    /// One moved sample `q` in cell (`r`, `c`) (`r` [`NO_CELL`]: off the grid) of a grid of
-    /// `rows × cols` cells `step` radians apart, whose columns wrap (`WRAPS`) or not: its
-    /// match and its term.
+    /// One moved sample `q` in cell (`r`, `c`) of a grid of `rows × cols` cells `step`
+    /// radians apart, whose columns wrap (`WRAPS`) or not: its match and its term.
     #[inline(always)]
     fn add_sample<const SEARCH: bool, const WRAPS: bool>(
         &self,
         out: &mut NormalEquations,
         h: &mut LowerSums,
         (rows, cols, step): (usize, usize, f32),
-        q: &[f32; 3],
-        r: u32,
-        c: u32,
+        q: &Vector3<f32>,
+        (r, c): (usize, usize),
     ) {
         let gates = self.gates;
-        if r == NO_CELL {
-            return;
-        }
-        let (r, c) = (r as usize, c as usize);
-        let q = Vector3::new(q[0], q[1], q[2]);
         let rho = q.norm();
         let footprint = rho * step;
         let gate2 = (gates.max_distance * footprint) * (gates.max_distance * footprint);
@@ -360,7 +355,7 @@ impl Pass<'_, '_> {
         let n = self.target.normal(best_cell);
         let n = Vector3::new(n[0], n[1], n[2]);
         let res = f64::from(n.dot(&(q - Vector3::new(m[0], m[1], m[2]))));
-        out.add_match(h, &q, &n, res, gates.huber * footprint, rho);
+        out.add_match(h, q, &n, res, gates.huber * footprint, rho);
     }
 }
 
