@@ -299,30 +299,14 @@ pub fn build(
     let (ys, zs) = rest.split_at_mut(rest.len().min(cells));
     let mut filled = 0;
     // A chunk of points at a time: their cells in vectorized loops, then the writes point
-    // by point, in the points' order (the nearest return per cell, the first of equals).
-    let (mut moved, mut lanes) = (
-        [[f32::NAN; 3]; chunk_cells::CHUNK],
-        chunk_cells::Cells::new(),
-    );
-    for chunk in points.chunks(chunk_cells::CHUNK) {
-        for (m, &p) in moved.iter_mut().zip(chunk) {
-            *m = if p.iter().all(|v| v.is_finite()) {
-                sweep.map_or(p, |s| s.apply(p))
-            } else {
-                // Not a point: no cell, and never written.
-                [f32::NAN; 3]
-            };
-        }
-        // Lanes past a short last chunk keep the previous chunk's points; they are never
-        // written either.
-        sensor.cells_of_chunk(&moved, &mut lanes);
-        for ((&p, &r), &c) in moved
-            .iter()
-            .zip(&lanes.row)
-            .zip(&lanes.col)
-            .take(chunk.len())
-        {
-            if r == chunk_cells::NO_CELL || p[0].is_nan() {
+    // by point, in the points' order (the nearest return per cell, the first of equals). A
+    // point that is not finite is never written (a cell formula may place one: z = ∞ on
+    // the boresight).
+    let mut lanes = chunk_cells::Cells::new();
+    let mut bin = |chunk: &[[f32; 3]; chunk_cells::CHUNK], len: usize| {
+        sensor.cells_of_chunk(chunk, &mut lanes);
+        for ((&p, &r), &c) in chunk.iter().zip(&lanes.row).zip(&lanes.col).take(len) {
+            if r == chunk_cells::NO_CELL || !p.iter().all(|v| v.is_finite()) {
                 continue;
             }
             let i = r as usize * cols + c as usize;
@@ -333,6 +317,20 @@ pub fn build(
             if empty || norm2(p) < *x * *x + *y * *y + *z * *z {
                 filled += usize::from(empty);
                 (*x, *y, *z) = (p[0], p[1], p[2]);
+            }
+        }
+    };
+    let mut moved = [[f32::NAN; 3]; chunk_cells::CHUNK];
+    for chunk in points.chunks(chunk_cells::CHUNK) {
+        match (sweep, <&[[f32; 3]; chunk_cells::CHUNK]>::try_from(chunk)) {
+            (None, Ok(whole)) => bin(whole, chunk_cells::CHUNK),
+            _ => {
+                // Deskewed (a non-finite point moved is still not finite), or the short last
+                // chunk, whose lanes past its end are never written.
+                for (m, &p) in moved.iter_mut().zip(chunk) {
+                    *m = sweep.map_or(p, |s| s.apply(p));
+                }
+                bin(&moved, chunk.len());
             }
         }
     }
@@ -427,4 +425,75 @@ pub fn build_counted(
         }
     }
     counts
+}
+
+#[cfg(test)]
+mod tests {
+    //! [`build`]'s organized scan against the points binned one by one with
+    //! [`SensorGrid::cell`] (the nearest return per cell, the first of equals), bit for bit:
+    //! on both sensor kinds, with points that are not finite or fall off the grid, scans that
+    //! end inside a chunk, and with and without deskew.
+    use super::super::deskew::SweepMotion;
+    use super::*;
+    use crate::pose::RelativePose;
+    use nalgebra::{Rotation3, Vector3};
+    use proptest::prelude::*;
+
+    fn point() -> impl Strategy<Value = [f32; 3]> {
+        prop_oneof![
+            8 => [-30.0f32..30.0, -30.0f32..30.0, -10.0f32..60.0],
+            1 => Just([f32::NAN, 1.0, 5.0]),
+            1 => Just([1.0, 1.0, f32::INFINITY]),
+            1 => Just([0.0, 0.0, 0.0]),
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(128))]
+        #[test]
+        fn build_bins_the_points_one_by_one(
+            spinning in any::<bool>(),
+            points in proptest::collection::vec(point(), 0..200),
+            deskew in any::<bool>(),
+        ) {
+            let sensor = if spinning {
+                SensorGrid::Spinning {
+                    rings: 8,
+                    columns: 36,
+                    first_elevation_deg: -30.0,
+                    elevation_step_deg: 8.0,
+                }
+            } else {
+                SensorGrid::Pinhole { width: 9, height: 7, focal: [6.0, 5.0] }
+            };
+            let frame = RelativePose {
+                rotation: Rotation3::from_euler_angles(0.01, -0.02, 0.03),
+                translation: Vector3::new(0.2, -0.1, 0.3),
+            };
+            let sweep = deskew.then(|| SweepMotion::from_frame(&frame)).flatten();
+            let cells = sensor.cells();
+            let mut grid = std::vec![0.0f32; cells * CELL_FLOATS];
+            let filled = build(&sensor, &points, &mut grid, sweep.as_ref());
+            let mut want = std::vec![f32::NAN; 3 * cells];
+            let mut want_filled = 0;
+            for &p in &points {
+                if !p.iter().all(|v| v.is_finite()) {
+                    continue;
+                }
+                let p = sweep.as_ref().map_or(p, |m| m.apply(p));
+                let Some((r, c)) = sensor.cell(p) else {
+                    continue;
+                };
+                let i = r * sensor.dims().1 + c;
+                let old = [want[i], want[cells + i], want[2 * cells + i]];
+                if old[0].is_nan() || norm2(p) < norm2(old) {
+                    want_filled += usize::from(old[0].is_nan());
+                    (want[i], want[cells + i], want[2 * cells + i]) = (p[0], p[1], p[2]);
+                }
+            }
+            prop_assert_eq!(filled, want_filled);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<std::vec::Vec<_>>();
+            prop_assert_eq!(bits(&grid[..3 * cells]), bits(&want));
+        }
+    }
 }
