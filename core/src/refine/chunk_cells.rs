@@ -235,6 +235,11 @@ mod tests {
             [3.0e38, 3.0e38, 1.0],
             [1.0e-30, 1.0e-30, 1.0e-31],
             [0.5, 0.5, 1.0e-30],
+            // On the small pinhole grid's edges exactly: u = 7 = W (off), u = 0 (on), v = 5 = H
+            // (off).
+            [3.5, 0.0, 3.0],
+            [-3.5, 0.0, 3.0],
+            [0.0, 3.0, 3.0],
         ];
         for grid in grids() {
             check(&grid, &special).unwrap();
@@ -246,10 +251,16 @@ mod tests {
         for grid in &grids()[..2] {
             let (rows, cols) = grid.dims();
             let mut points = std::vec::Vec::new();
+            let bin = core::f32::consts::TAU / cols as f32;
             for k in (0..=cols).step_by(7).chain([0, 1, cols - 1, cols]) {
                 for ring in 0..=rows {
                     for nudge in [-2.0e-6f32, -1.0e-7, 0.0, 1.0e-7, 2.0e-6] {
                         points.push(boundary(grid, k, ring, nudge));
+                    }
+                    // Clear of the boundaries, a quarter bin from them: the fast path
+                    // decides, also in the half bin below azimuth 0, which is column 0.
+                    for quarter in [0.25f32, 0.75] {
+                        points.push(boundary(grid, k, ring, quarter * bin));
                     }
                 }
             }
