@@ -94,7 +94,7 @@ impl SensorGrid {
     }
 
     /// The (row, column) of a point in the sensor frame, if it falls on the grid.
-    // Always inlined: `build`, the refinement's frame path, calls it once per point.
+    // Always inlined: `build_counted` (the `rse` images' frame path) calls it once per point.
     #[inline(always)]
     pub fn cell(&self, p: [f32; 3]) -> Option<(usize, usize)> {
         let (rows, cols) = self.dims();
@@ -107,9 +107,7 @@ impl SensorGrid {
             } => super::spinning_cell::cell(p, rows, cols, first_elevation_deg, elevation_step_deg),
         }
     }
-}
 
-impl SensorGrid {
     /// [`SensorGrid::cell`] of a chunk of points at once (the row [`chunk_cells::NO_CELL`]
     /// off the grid), computed in vectorized loops ([`chunk_cells`]).
     #[inline(always)]

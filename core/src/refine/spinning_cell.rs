@@ -165,7 +165,8 @@ pub(super) fn cell(
 /// The formula of [`super::grid`]: ring `round((e − e_0)/Δe)` of the elevation
 /// `e = atan2(z, √(x² + y²))` in degrees, column `round(a/2π · columns) mod columns` of the
 /// azimuth `a = atan2(y, x)` taken into `[0, 2π)`. Never inlined: it is the rare path, and
-/// inlined at its three call sites it would swell the refinement's inner loops.
+/// inlined at its call sites (the scalar cell's three, the chunk's one) it would swell the
+/// refinement's inner loops.
 #[inline(never)]
 pub(super) fn exact(
     p: [f32; 3],
