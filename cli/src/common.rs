@@ -1,23 +1,11 @@
 //! What the subcommands share: the scenario argument, the projection overrides, the `--room`
-//! check, the progress bar and where the shipped models are.
+//! check and where the shipped models are (the progress bar is `lidarpose_verify::progress`).
 
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
 use lidarpose_core::{Normalization, ProjectionConfig};
 use lidarpose_std::sim::Scenario;
 use std::path::PathBuf;
 
-/// A progress bar of `len` steps named `what` (indicatif draws it only on a terminal).
-pub fn bar(len: u64, what: &str) -> ProgressBar {
-    let bar = ProgressBar::new(len);
-    let style = ProgressStyle::with_template(&format!(
-        "{what} {{bar:40}} {{pos}}/{{len}} [{{elapsed_precise}} < {{eta}}]"
-    ));
-    if let Ok(style) = style {
-        bar.set_style(style);
-    }
-    bar
-}
 
 /// A shipped model file (a name under models/), from the build's source tree, or
 /// `models/` under the working directory.

@@ -1,6 +1,7 @@
 //! `lidarpose dataset`: the training dataset, split by terrain seed, in parallel.
 
-use crate::common::{bar, check_room, ProjectionArgs};
+use crate::common::{check_room, ProjectionArgs};
+use lidarpose_verify::progress::bar;
 use clap::Args;
 use lidarpose_core::ProjectionConfig;
 use lidarpose_std::sim::dataset::{self, DatasetConfig};

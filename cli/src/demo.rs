@@ -5,7 +5,8 @@
 //! (Foxglove schemas, with the scans and the ground truth) and a PNG plot against ground
 //! truth (plan view and altitude above the landing site).
 
-use crate::common::{bar, shipped_model};
+use crate::common::shipped_model;
+use lidarpose_verify::progress::bar;
 use clap::Args;
 use lidarpose_core::profile::Sensor;
 use lidarpose_core::Engine;

@@ -15,7 +15,8 @@
 //! there. An error that ends the input (a truncated or corrupt MCAP container) ends the
 //! replay: the outputs hold every scan before it and the command fails (exit status 1).
 
-use crate::common::{bar, shipped_model};
+use crate::common::shipped_model;
+use lidarpose_verify::progress::bar;
 use clap::{Args, ValueEnum};
 use lidarpose_core::profile::Sensor;
 use lidarpose_core::refine::RefineConfig;

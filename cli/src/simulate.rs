@@ -1,7 +1,8 @@
 //! `lidarpose simulate`: one simulated sequence (KITTI folder, TUM poses, MCAP, and
 //! optionally the training tensors and pictures).
 
-use crate::common::{bar, check_room, ProjectionArgs};
+use crate::common::{check_room, ProjectionArgs};
+use lidarpose_verify::progress::bar;
 use clap::Args;
 use lidarpose_std::sim::scenario::{default_sensor, flight, terrain_in};
 use lidarpose_std::sim::sequence::{run_sequence, SequenceOutputs};

@@ -7,6 +7,7 @@ use lidarpose_core::so3::{
 use lidarpose_core::Error;
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use proptest::prelude::*;
+use proptest::strategy::ValueTree;
 use proptest::test_runner::{RngAlgorithm, TestRng, TestRunner};
 use std::cell::Cell;
 
@@ -189,10 +190,52 @@ proptest! {
     }
 }
 
+/// The same matrix gives the same bits whatever was computed before it and on whichever thread:
+/// no warm start, cache or other state carried between calls (what a fixed-iteration,
+/// deterministic flight routine promises). 500 matrices once in order on this thread, then in
+/// reverse on another, bit for bit.
 #[test]
-fn nearest_rotation_is_deterministic() {
+fn nearest_rotation_carries_no_state_between_calls() {
+    let mut runner = TestRunner::new_with_rng(
+        ProptestConfig::default(),
+        TestRng::deterministic_rng(RngAlgorithm::ChaCha),
+    );
+    let strategy = perturbed_matrix();
+    let inputs: Vec<Matrix3<f32>> = (0..500)
+        .map(|_| strategy.new_tree(&mut runner).unwrap().current())
+        .collect();
+    let bits = |m: &Matrix3<f32>| -> Option<[u32; 9]> {
+        let r = nearest_rotation(m).ok()?;
+        Some(core::array::from_fn(|i| r.matrix()[i].to_bits()))
+    };
+    let forward: Vec<_> = inputs.iter().map(bits).collect();
+    assert!(forward.iter().filter(|b| b.is_some()).count() > 450);
+    let backward: Vec<_> = std::thread::scope(|s| {
+        s.spawn(|| inputs.iter().rev().map(bits).collect::<Vec<_>>())
+            .join()
+            .unwrap()
+    });
+    for (i, (f, b)) in forward.iter().zip(backward.iter().rev()).enumerate() {
+        assert_eq!(f, b, "matrix {i}: {:?}", inputs[i]);
+    }
+}
+
+/// The input is normalized by its Frobenius norm first, so a power-of-two scale, exact in
+/// floating point, changes no bit of the answer (a scale the normalization missed would).
+#[test]
+fn nearest_rotation_is_exactly_scale_free_under_powers_of_two() {
     let m = Matrix3::new(0.9f32, -0.2, 0.1, 0.25, 1.1, -0.05, -0.1, 0.02, -0.95);
-    let a = nearest_rotation(&m).unwrap();
-    let b = nearest_rotation(&m).unwrap();
-    assert_eq!(a.matrix().as_slice(), b.matrix().as_slice());
+    let want = nearest_rotation(&m).unwrap();
+    for k in [-20, -3, -1, 1, 4, 30] {
+        let scaled = m * 2f32.powi(k);
+        let got = nearest_rotation(&scaled).unwrap();
+        assert_eq!(
+            got.matrix().as_slice(),
+            want.matrix().as_slice(),
+            "scale 2^{k}"
+        );
+    }
+    // A scale that is not a power of two moves the answer by rounding only.
+    let got = nearest_rotation(&(m * 3.7)).unwrap();
+    assert!((got.matrix() - want.matrix()).abs().max() < 1e-6);
 }

@@ -11,7 +11,7 @@ contract-1 graphs computed (the shipped models were trained on it; split_alignme
 The boresight plane of a pair is two depth maps of the same ground. A lateral translation shifts
 the map, a boresight translation offsets its depth, a rotation about a lateral axis shifts
 it *and* tilts its depth by a ramp (z' ≈ z ± θ·y, the only cue that tells that rotation from
-the lateral translation, measured in MODEL_CARD.md, "Why the earlier design fell short"), and a
+the lateral translation, measured in results/earlier-design.md), and a
 rotation about the boresight turns it. This layer fits those effects by Gauss–Newton on
 the depth difference (a Lucas–Kanade alignment, Baker & Matthews 2004):
 

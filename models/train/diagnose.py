@@ -1,11 +1,11 @@
-"""The measurements behind MODEL_CARD.md's "Why the earlier design fell short", on a split
+"""The measurements behind results/earlier-design.md ("Why the earlier design fell short"), on a split
 (validation by default): the T_error of ground truth with its rotations removed, the spread of
 the per-frame translation against that of the rotation, and how well one image statistic (the
 masked mean depth change of the XY plane) predicts the boresight translation.
 
     .venv/bin/python diagnose.py --data ../../out/ds240
 
-With `--checkpoint`, instead: where that model's drift comes from on its scenario (MODEL_CARD.md,
+With `--checkpoint`, instead: where that model's drift comes from on its scenario (results/drone-why-short.md,
 "Why the drone is still short"): its T_error with the true rotations put in, with the true
 translations, and with its own values in one translation axis at a time, and per axis the
 spread of its translation error beside that of the motion.
@@ -14,7 +14,7 @@ spread of its translation error beside that of the motion.
 
 With `--readout`, instead: the drone's direct alignment (the `-sparse` levels) run on the listed
 planes (0 XY, 1 XZ, 2 YZ) of every pair, its features' linear readout fitted by least squares on
-the training split and scored on the split (MODEL_CARD.md, "Why the drone is still short": the
+the training split and scored on the split (results/drone-why-short.md: the
 open floor against the arena): T_error, T_error with the true rotations, and the correlation of
 each translation axis with the truth. On the boresight plane alone with consecutive pairs the
 features are the dataset's (`tensors/align.npy`, lidarpose-core's stage); other planes and

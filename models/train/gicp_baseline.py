@@ -1,7 +1,7 @@
 """The classical reference for a scenario: frame-to-frame GICP (small_gicp) on the
 full-resolution scans of a dataset written with `--kitti`, scored with the same T_error as
-the networks (metrics.trajectory_errors). It is what MODEL_CARD.md's "Why the drone is still
-short" quotes: no training, every sequence of the dataset.
+the networks (metrics.trajectory_errors). It is what results/drone-why-short.md and the model
+card's test-split table quote: no training, every sequence of the dataset.
 
     lidarpose dataset --out ../../out/dsdrone_kitti --trajectories 60 --scenario drone-mockup --kitti
     .venv/bin/python gicp_baseline.py --data ../../out/dsdrone_kitti

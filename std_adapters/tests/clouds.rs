@@ -9,7 +9,8 @@ use lidarpose_std::io::IoError;
 use proptest::prelude::*;
 use std::path::{Path, PathBuf};
 
-const SCANS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/scans");
+#[path = "../../tests/support/prerequisites.rs"]
+mod prerequisites;
 
 const PCD_ENCODINGS: [PcdEncoding; 3] = [
     PcdEncoding::Ascii,
@@ -22,19 +23,11 @@ const PLY_ENCODINGS: [PlyEncoding; 3] = [
     PlyEncoding::BinaryBigEndian,
 ];
 
-/// A real scan file, or `None` (with a message saying so) when `shared/data/scans` is not
-/// there: the checks on real data are then skipped, visibly.
+/// A real scan file of `shared/data/scans`, or `None` when it is missing and
+/// `LIDARPOSE_REQUIRE_FIXTURES` is not set: the checks on real data are then skipped, visibly
+/// (`prerequisites::fixture`).
 fn scan(name: &str) -> Option<PathBuf> {
-    let path = Path::new(SCANS).join(name);
-    if path.is_file() {
-        Some(path)
-    } else {
-        eprintln!(
-            "SKIPPED: real scan {} is missing; the checks on real data did not run",
-            path.display()
-        );
-        None
-    }
+    prerequisites::fixture(&format!("scans/{name}"))
 }
 
 /// A fresh, empty folder for one test.

@@ -11,9 +11,10 @@ use lidarpose_std::io::ros2::{
 };
 use lidarpose_std::io::{IoError, SequenceMcapWriter};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data");
+#[path = "../../tests/support/prerequisites.rs"]
+mod prerequisites;
 
 fn scratch(name: &str) -> PathBuf {
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("io_mcap_{name}"));
@@ -22,20 +23,10 @@ fn scratch(name: &str) -> PathBuf {
     dir
 }
 
-/// The bytes of fixture `rel` (under shared/data), or `None` after printing why the test
-/// is skipped.
+/// The bytes of fixture `rel` (under shared/data), or `None` when it is missing and
+/// `LIDARPOSE_REQUIRE_FIXTURES` is not set (`prerequisites::fixture`).
 fn fixture(rel: &str) -> Option<Vec<u8>> {
-    let path = Path::new(DATA).join(rel);
-    match std::fs::read(&path) {
-        Ok(b) => Some(b),
-        Err(e) => {
-            eprintln!(
-                "SKIPPED: fixture {} is missing ({e}; see shared/data/README.md)",
-                path.display()
-            );
-            None
-        }
-    }
+    prerequisites::fixture_bytes(rel)
 }
 
 // ---------------------------------------------------------------- CDR messages

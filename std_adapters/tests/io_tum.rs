@@ -5,14 +5,11 @@ use lidarpose_std::io::{format_tum_line, read_tum, IoError, TumWriter};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use std::path::{Path, PathBuf};
 
-const FR1_XYZ: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../../shared/data/trajectories/freiburg1_xyz-groundtruth.txt"
-);
-const FR2_DESK: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../../shared/data/trajectories/fr2_desk_groundtruth.txt"
-);
+#[path = "../../tests/support/prerequisites.rs"]
+mod prerequisites;
+
+const FR1_XYZ: &str = "trajectories/freiburg1_xyz-groundtruth.txt";
+const FR2_DESK: &str = "trajectories/fr2_desk_groundtruth.txt";
 
 fn scratch(name: &str) -> PathBuf {
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("io_tum_{name}"));
@@ -21,15 +18,10 @@ fn scratch(name: &str) -> PathBuf {
     dir
 }
 
-/// The fixture's path, or `None` after printing why the test is skipped.
-fn fixture(path: &str) -> Option<&Path> {
-    let p = Path::new(path);
-    if p.is_file() {
-        Some(p)
-    } else {
-        eprintln!("SKIPPED: fixture {path} is missing (see shared/data/README.md)");
-        None
-    }
+/// The path of fixture `rel` under shared/data, or `None` when it is missing and
+/// `LIDARPOSE_REQUIRE_FIXTURES` is not set (`prerequisites::fixture`).
+fn fixture(rel: &str) -> Option<PathBuf> {
+    prerequisites::fixture(rel)
 }
 
 fn pose(i: usize) -> Isometry3<f64> {
@@ -144,7 +136,7 @@ fn malformed_lines_are_rejected_with_line_numbers() {
 /// Checks a real ground-truth file: count, first and last stamps, the first pose, and that
 /// stamps never decrease, with `repeats` stamps equal to the one before.
 fn check_real(path: &Path, count: usize, first: [f64; 8], last_t: f64, repeats: usize) {
-    let traj = read_tum(path).unwrap();
+    let traj = read_tum(&path).unwrap();
     assert_eq!(traj.len(), count);
     let (t0, p0) = &traj[0];
     assert_eq!(*t0, first[0]);
@@ -183,7 +175,7 @@ fn real_tum_fr1_xyz_groundtruth() {
         -0.3311,
         -0.3986,
     ];
-    check_real(path, 3000, first, 1305031128.7555, 0);
+    check_real(&path, 3000, first, 1305031128.7555, 0);
 }
 
 #[test]
@@ -202,13 +194,13 @@ fn real_tum_fr2_desk_groundtruth() {
         -0.4101,
     ];
     // The file itself repeats one stamp (1311868229.5760, lines 10862 and 10863).
-    check_real(path, 20957, first, 1311868263.2342, 1);
+    check_real(&path, 20957, first, 1311868263.2342, 1);
 }
 
 #[test]
 fn real_file_rewritten_reads_back_identically() {
     let Some(path) = fixture(FR1_XYZ) else { return };
-    let traj = read_tum(path).unwrap();
+    let traj = read_tum(&path).unwrap();
     let out = scratch("rewrite").join("fr1.txt");
     let mut w = TumWriter::create(&out).unwrap();
     for (t, p) in &traj {

@@ -19,8 +19,12 @@ use std::collections::BTreeMap;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-const MCAP_DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/mcap");
-const SCAN_DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/scans");
+#[path = "../../tests/support/prerequisites.rs"]
+mod prerequisites;
+
+/// The folders of shared/data that the real fixtures come from.
+const MCAP_DATA: &str = "mcap";
+const SCAN_DATA: &str = "scans";
 
 fn scratch(name: &str) -> PathBuf {
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("mcap_in_{name}"));
@@ -29,18 +33,10 @@ fn scratch(name: &str) -> PathBuf {
     dir
 }
 
-/// The path of fixture `name` under `dir`, or `None` after printing why the test is skipped.
+/// The path of fixture `name` in the shared/data folder `dir`, or `None` when it is missing
+/// and `LIDARPOSE_REQUIRE_FIXTURES` is not set (`prerequisites::fixture`).
 fn fixture(dir: &str, name: &str) -> Option<PathBuf> {
-    let path = Path::new(dir).join(name);
-    if path.is_file() {
-        Some(path)
-    } else {
-        eprintln!(
-            "SKIPPED: fixture {} is missing (see shared/data/README.md)",
-            path.display()
-        );
-        None
-    }
+    prerequisites::fixture(&format!("{dir}/{name}"))
 }
 
 /// Everything a reader yields: the items, every error (with the number of items before it),

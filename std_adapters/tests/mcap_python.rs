@@ -1,23 +1,32 @@
 //! Issue #6, must-show 3: an MCAP written by the replay recorder is read back by an
 //! independent reader, the official Python `mcap` packages (with `mcap-protobuf-support`),
 //! which decode every message with the schemas we wrote and see the schema names Foxglove
-//! expects. The test runs with the first Python that has them: `$LIDARPOSE_MCAP_PYTHON`,
-//! `out/peer-venv/bin/python`, then `python3` (see tests/python/requirements.txt); without
-//! one it says so and skips.
+//! expects. The test runs with `$LIDARPOSE_MCAP_PYTHON` where it is set, else the first of
+//! `out/peer-venv/bin/python` and `python3` that has them (see tests/python/requirements.txt); without
+//! one it says so and skips, and where `LIDARPOSE_REQUIRE_MCAP_PYTHON` is set (`.ci/run`
+//! installs the readers and sets it) it fails.
 
 use lidarpose_std::replay::Recorder;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+#[path = "../../tests/support/prerequisites.rs"]
+mod prerequisites;
+
+/// The Python to read with: `$LIDARPOSE_MCAP_PYTHON` alone where it is set (a named peer
+/// that lacks the packages is missing, not replaced), else the first of
+/// `out/peer-venv/bin/python` and `python3` that has them.
 fn python() -> Option<String> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let candidates = [
-        std::env::var("LIDARPOSE_MCAP_PYTHON").ok(),
-        Some(root.join("out/peer-venv/bin/python").display().to_string()),
-        Some("python3".to_string()),
-    ];
-    candidates.into_iter().flatten().find(|py| {
+    let candidates = match std::env::var("LIDARPOSE_MCAP_PYTHON") {
+        Ok(named) => vec![named],
+        Err(_) => vec![
+            root.join("out/peer-venv/bin/python").display().to_string(),
+            "python3".to_string(),
+        ],
+    };
+    candidates.into_iter().find(|py| {
         Command::new(py)
             .args(["-c", "import mcap, mcap_protobuf"])
             .output()
@@ -28,9 +37,10 @@ fn python() -> Option<String> {
 #[test]
 fn the_official_python_reader_decodes_a_replay_mcap() {
     let Some(py) = python() else {
-        eprintln!(
-            "SKIPPED: no Python with the official `mcap` and `mcap-protobuf-support` packages \
-             (pip install -r std_adapters/tests/python/requirements.txt)"
+        prerequisites::unavailable(
+            prerequisites::REQUIRE_MCAP_PYTHON,
+            "no Python with the official `mcap` and `mcap-protobuf-support` packages \
+             (pip install -r std_adapters/tests/python/requirements.txt)",
         );
         return;
     };

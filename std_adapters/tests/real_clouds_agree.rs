@@ -5,7 +5,8 @@ use lidarpose_std::io::cloud::{read_pcd, Cloud};
 use lidarpose_std::io::mcap_in::{McapItem, McapReader};
 use std::path::Path;
 
-const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data");
+#[path = "../../tests/support/prerequisites.rs"]
+mod prerequisites;
 
 fn clouds(path: &Path) -> Vec<(u64, Cloud)> {
     McapReader::open(path)
@@ -25,23 +26,27 @@ fn bits(c: &Cloud) -> Vec<[u32; 4]> {
 
 #[test]
 fn hdl32_mcap_scans_equal_the_binary_pcds() {
-    let data = Path::new(DATA);
     let pcds = ["scans/251370668.pcd", "scans/251371071.pcd"];
     let mcaps = [
         "mcap/hdl32_two_scans_zstd.mcap",
         "mcap/hdl32_two_scans_uncompressed.mcap",
     ];
-    if let Some(missing) = pcds.iter().chain(&mcaps).find(|f| !data.join(f).is_file()) {
-        eprintln!("SKIPPED: fixture {missing} is missing under {DATA} (see its README.md)");
-        return;
-    }
-    let want: Vec<Cloud> = pcds
+    let Some(files) = pcds
         .iter()
-        .map(|f| read_pcd(&data.join(f)).unwrap_or_else(|e| panic!("{e}")))
+        .chain(&mcaps)
+        .map(|f| prerequisites::fixture(f))
+        .collect::<Option<Vec<_>>>()
+    else {
+        return;
+    };
+    let (pcd_paths, mcap_paths) = files.split_at(pcds.len());
+    let want: Vec<Cloud> = pcd_paths
+        .iter()
+        .map(|f| read_pcd(f).unwrap_or_else(|e| panic!("{e}")))
         .collect();
     assert_eq!((want[0].len(), want[1].len()), (69_088, 69_792));
-    for mcap in mcaps {
-        let got = clouds(&data.join(mcap));
+    for (mcap, path) in mcaps.iter().zip(mcap_paths) {
+        let got = clouds(path);
         assert_eq!(got.len(), 2, "{mcap}");
         assert_eq!(
             (got[0].0, got[1].0),

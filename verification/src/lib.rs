@@ -23,6 +23,7 @@ pub mod golden;
 pub mod health;
 pub mod metrics;
 pub mod plot;
+pub mod progress;
 pub mod report;
 pub mod run;
 pub mod segments;

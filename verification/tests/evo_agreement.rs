@@ -6,16 +6,19 @@ use lidarpose_std::io::read_tum;
 use lidarpose_verify::accuracy::{associate, PoseTrack};
 use lidarpose_verify::ape::{ape_translation, rpe_translation_1frame, Alignment, Stats};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
-use std::path::Path;
+use std::path::PathBuf;
 
-const DIR: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../../shared/data/trajectories"
-);
+#[path = "../../tests/support/prerequisites.rs"]
+mod prerequisites;
+
+/// The trajectory `name` of shared/data/trajectories (the test has checked they are there).
+fn trajectory(name: &str) -> PathBuf {
+    prerequisites::shared_data().join("trajectories").join(name)
+}
 
 fn tum(name: &str) -> PoseTrack {
     let mut t = PoseTrack::default();
-    for (s, p) in read_tum(&Path::new(DIR).join(name)).unwrap_or_else(|e| panic!("{e}")) {
+    for (s, p) in read_tum(&trajectory(name)).unwrap_or_else(|e| panic!("{e}")) {
         t.push(s, p);
     }
     t
@@ -23,7 +26,7 @@ fn tum(name: &str) -> PoseTrack {
 
 /// EuRoC ground truth as evo reads it: ns stamps, p x y z, q w x y z (the rest ignored).
 fn euroc(name: &str) -> PoseTrack {
-    let text = std::fs::read_to_string(Path::new(DIR).join(name)).unwrap();
+    let text = std::fs::read_to_string(trajectory(name)).unwrap();
     let mut t = PoseTrack::default();
     for line in text
         .lines()
@@ -59,14 +62,24 @@ fn check(name: &str, got: Stats, want: &serde_json::Value) {
 
 #[test]
 fn ape_and_rpe_agree_with_evo() {
-    let stats_path = Path::new(DIR).join("evo_results/STATS.json");
-    let Ok(text) = std::fs::read_to_string(&stats_path) else {
-        eprintln!(
-            "SKIPPED: {} is missing (see shared/data/README.md)",
-            stats_path.display()
-        );
+    let inputs = [
+        "freiburg1_xyz-rgbdslam.txt",
+        "freiburg1_xyz-groundtruth.txt",
+        "fr2_desk_ORB.txt",
+        "fr2_desk_groundtruth.txt",
+        "V102.txt",
+        "V102_groundtruth.csv",
+    ];
+    let Some(stats_path) = prerequisites::fixture("trajectories/evo_results/STATS.json") else {
         return;
     };
+    if inputs
+        .iter()
+        .any(|f| prerequisites::fixture(&format!("trajectories/{f}")).is_none())
+    {
+        return;
+    }
+    let text = std::fs::read_to_string(&stats_path).unwrap();
     let want: serde_json::Value = serde_json::from_str(&text).unwrap();
 
     let (est, gt) = associate(

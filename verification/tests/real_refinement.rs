@@ -14,10 +14,12 @@ use lidarpose_std::io::cloud::read_cloud;
 use nalgebra::{Matrix3, Matrix4, Rotation3, Vector3};
 use std::path::PathBuf;
 
+#[path = "../../tests/support/prerequisites.rs"]
+mod prerequisites;
+
+/// The shared/data/scans file `name`, if it is there.
 fn data(name: &str) -> Option<PathBuf> {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../shared/data/scans")
-        .join(name);
+    let p = prerequisites::shared_data().join("scans").join(name);
     p.exists().then_some(p)
 }
 

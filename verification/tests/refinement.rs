@@ -408,8 +408,8 @@ fn a_wrong_rotation_prior_does_not_win() {
     }
 }
 
-/// The per-axis figures over the first test descent of each scenario (the model card's
-/// "Per-axis trust" table, printed with `--nocapture`): on the cratered lunar descent no axis
+/// The per-axis figures over the first test descent of each scenario (the "Per-axis trust"
+/// table of models/train/results/per-axis-trust.md, printed with `--nocapture`): on the cratered lunar descent no axis
 /// is weak, the least constrained motion is the turn about the boresight, and its standard
 /// deviation is the size of the shipped system's yaw error. On the drone mock-up the axes
 /// the profile's remapped refinement leaves at the network's value are marked: the
@@ -672,7 +672,7 @@ fn the_local_map_registers_a_sequence_from_a_perturbed_seed() {
 /// along the track (Velodyne z, across the rings) and about x, where the pair's cost has its
 /// minimum elsewhere, farther than the network alone is; with the profile's solution
 /// remapping it keeps the seed there. The local map, built at the true poses, walks off the
-/// truth across the fan more than the pair does (the model card's "The drone's back end").
+/// truth across the fan more than the pair does (models/train/results/drone-remapping-and-local-map.md).
 #[test]
 fn seeded_with_the_truth_the_remapped_drone_refinement_keeps_it_along_the_track() {
     use lidarpose_core::refine::Refiner;

@@ -5,8 +5,8 @@
 //! The paper's VLP-16 is mounted with its spin axis horizontal (Fig. 17), so its 360° fan
 //! sweeps the floor, both walls and the air above: in the real experiment it saw the room, not
 //! only the mock-up. Without the room, the simulated scene showed a frame-to-frame sensor
-//! almost nothing of the drone's motion along its track (models/MODEL_CARD.md, "Why the drone
-//! is still short", which also measures what the room changes).
+//! almost nothing of the drone's motion along its track (models/train/results/drone-why-short.md,
+//! which also measures what the room changes).
 //!
 //! Everything is a heightfield, as the ray caster needs: a wall is the floor raised by its
 //! height over one floor cell (2 cm), a crate or a tripod a raised rotated rectangle. There is

@@ -2,7 +2,6 @@
 //! refinement overrides and the progress bar.
 
 use clap::{Args, ValueEnum};
-use indicatif::{ProgressBar, ProgressStyle};
 use lidarpose_core::refine::{BackEnd, RefineConfig, Refinement};
 use lidarpose_std::sim::dataset::Split;
 use lidarpose_std::sim::Scenario;
@@ -129,14 +128,3 @@ impl RefineArgs {
     }
 }
 
-/// A progress bar of `len` steps named `what` (indicatif draws it only on a terminal).
-pub fn progress_bar(len: u64, what: &str) -> ProgressBar {
-    let bar = ProgressBar::new(len);
-    let style = ProgressStyle::with_template(&format!(
-        "{what} {{bar:40}} {{pos}}/{{len}} [{{elapsed_precise}} < {{eta}}]"
-    ));
-    if let Ok(style) = style {
-        bar.set_style(style);
-    }
-    bar
-}

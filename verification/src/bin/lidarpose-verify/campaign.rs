@@ -1,6 +1,7 @@
 //! `lidarpose-verify campaign`: a Monte Carlo of descents on terrains no dataset used.
 
-use crate::args::{progress_bar, RefineArgs};
+use crate::args::RefineArgs;
+use lidarpose_verify::progress::bar as progress_bar;
 use crate::{setup, Failure};
 use clap::Args;
 use lidarpose_std::sim::Scenario;

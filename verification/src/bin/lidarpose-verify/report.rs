@@ -1,6 +1,7 @@
 //! `lidarpose-verify report`: the paper's Tables 5–7 on a split, Markdown, JSON and PNG.
 
-use crate::args::{progress_bar, RefineArgs, SplitArg};
+use crate::args::{RefineArgs, SplitArg};
+use lidarpose_verify::progress::bar as progress_bar;
 use crate::{setup, write_json, Failure};
 use clap::Args;
 use lidarpose_std::sim::dataset::Split;
