@@ -48,7 +48,10 @@
  * - Refinement (lidarpose_config.refine): by default a fixed-cost point-to-plane refinement
  *   on the full-resolution scans sharpens the network's pose; the health word says whether
  *   it was applied (LIDARPOSE_HEALTH_REFINED) or why not (refine_status), and carries the
- *   integrity figures (residual, inliers, degeneracy eigenvalue, correction).
+ *   integrity figures (residual, inliers, degeneracy eigenvalue, correction). It registers
+ *   the newer scan against the older one, the local map of earlier scans, or both
+ *   (lidarpose_config.refine_back_end), a spinning sensor's scans optionally deskewed first
+ *   (lidarpose_config.refine_deskew).
  *   lidarpose_push_scan_with_prior adds a rotation prior (for example from the IMU). A
  *   wrong prior does not win: when it is more than 0.1 deg from the network's rotation, the
  *   refinement also runs from the network's seed and the better-supported result is kept
@@ -309,9 +312,8 @@ enum lidarpose_refine_mode
   //
   // Memory, fixed at `lidarpose_new` and never grown: two grids of 48 bytes a cell
   // (flash 128 × 128: 786,432 bytes; VLP-16 16 × 1800: 1,382,400; HDL-32E 32 × 2170:
-  // 3,333,120). The local map of the Rust API (`lidarpose_core::refine::local_map`; no
-  // profile uses it) would add `slots · (8 + 3 · points_per_voxel) · 4` bytes, 4,194,304
-  // at its defaults.
+  // 3,333,120). The local map (`refine_back_end`; no profile uses it by default) adds
+  // `slots · (8 + 3 · points_per_voxel) · 4` bytes, 4,194,304 at its defaults.
   LIDARPOSE_REFINE_MODE_DEFAULT = 0,
   // Off: the network's pose is the answer.
   LIDARPOSE_REFINE_MODE_OFF = 1,
@@ -324,6 +326,56 @@ enum lidarpose_refine_mode
 typedef enum lidarpose_refine_mode lidarpose_refine_mode;
 #else
 typedef uint32_t lidarpose_refine_mode;
+#endif // __STDC_VERSION__ >= 202311L
+#endif // __cplusplus
+
+// What the newer scan registers against (`lidarpose_config.refine_back_end`), with
+// `LIDARPOSE_REFINE_MODE_DEFAULT` or `LIDARPOSE_REFINE_MODE_PROJECTIVE`.
+enum lidarpose_refine_back_end
+#if defined(__cplusplus) || __STDC_VERSION__ >= 202311L
+  : uint32_t
+#endif // defined(__cplusplus) || __STDC_VERSION__ >= 202311L
+ {
+  // The sensor profile's: the older scan on every profile.
+  LIDARPOSE_REFINE_BACK_END_DEFAULT = 0,
+  // The older scan alone (projective association on the sensor grid).
+  LIDARPOSE_REFINE_BACK_END_PAIR = 1,
+  // The local map of earlier scans alone (a voxel hash of `slots · points_per_voxel`
+  // points in the handle's memory, 4,194,304 bytes more at the defaults), seeded by the
+  // network's pose; each applied estimate adds its scan to the map.
+  LIDARPOSE_REFINE_BACK_END_LOCAL_MAP = 2,
+  // The older scan, then the local map seeded by that result.
+  LIDARPOSE_REFINE_BACK_END_BOTH = 3,
+};
+#ifndef __cplusplus
+#if __STDC_VERSION__ >= 202311L
+typedef enum lidarpose_refine_back_end lidarpose_refine_back_end;
+#else
+typedef uint32_t lidarpose_refine_back_end;
+#endif // __STDC_VERSION__ >= 202311L
+#endif // __cplusplus
+
+// Deskew of each newer scan before its grid is built (`lidarpose_config.refine_deskew`):
+// every point moved to the sweep's end with the network's pose of the pair as a constant
+// velocity. Spinning sensors only: `LIDARPOSE_REFINE_DESKEW_ON` on the flash profile is
+// `LIDARPOSE_STATUS_INVALID_CONFIG`.
+enum lidarpose_refine_deskew
+#if defined(__cplusplus) || __STDC_VERSION__ >= 202311L
+  : uint32_t
+#endif // defined(__cplusplus) || __STDC_VERSION__ >= 202311L
+ {
+  // The sensor profile's: off on every profile.
+  LIDARPOSE_REFINE_DESKEW_DEFAULT = 0,
+  // Off.
+  LIDARPOSE_REFINE_DESKEW_OFF = 1,
+  // On.
+  LIDARPOSE_REFINE_DESKEW_ON = 2,
+};
+#ifndef __cplusplus
+#if __STDC_VERSION__ >= 202311L
+typedef enum lidarpose_refine_deskew lidarpose_refine_deskew;
+#else
+typedef uint32_t lidarpose_refine_deskew;
 #endif // __STDC_VERSION__ >= 202311L
 #endif // __cplusplus
 
@@ -385,6 +437,10 @@ typedef struct lidarpose_config {
   // A `lidarpose_input_modality` value: what the model reads. The default is the
   // profile's depth projections.
   uint32_t modality;
+  // A `lidarpose_refine_back_end` value: what the refinement registers against.
+  uint32_t refine_back_end;
+  // A `lidarpose_refine_deskew` value.
+  uint32_t refine_deskew;
 } lidarpose_config;
 
 // The health of one estimate. Plain data, `repr(C)`.

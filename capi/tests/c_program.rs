@@ -15,6 +15,7 @@
 extern crate lidarpose;
 
 use lidarpose_core::profile::Sensor;
+use lidarpose_core::refine::{BackEnd, RefineConfig};
 use lidarpose_core::{Engine, EngineConfig};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -115,13 +116,53 @@ fn write_fixture(dir: &Path) {
     });
     std::fs::write(dir.join("expected.txt"), expected).expect("expected");
     std::fs::write(dir.join("rse_expected.txt"), rse_expected).expect("rse expected");
-    // The drone's first test-split descent, for its profile's per-axis trust (`drone/`).
+    // The drone's first test-split descent, for its profile's per-axis trust (`drone/`), and
+    // the Rust engine's estimates with each selectable back end and with deskew (the C
+    // program's --back-ends run).
+    let drone_model = root().join("models/flight_drone.onnx");
+    let drone = Sensor::Vlp16Drone.engine_config();
+    let with = |back_end: BackEnd, deskew: bool| EngineConfig {
+        refine: RefineConfig {
+            back_end,
+            deskew,
+            ..drone.refine
+        },
+        ..drone
+    };
+    let settings = [
+        ("default", drone),
+        ("map", with(BackEnd::LocalMap, false)),
+        ("both", with(BackEnd::Both, false)),
+        ("deskew", with(BackEnd::FrameToFrame, true)),
+    ];
+    let mut engines: Vec<(&str, Engine, String)> = settings
+        .iter()
+        .map(|&(name, cfg)| {
+            let engine = Engine::from_path(&drone_model, cfg).expect("the drone model loads");
+            (name, engine, String::new())
+        })
+        .collect();
     write_kitti(
         &dir.join("drone"),
         (Scenario::DroneMockup, 1005, 100500),
         DRONE_FRAMES,
-        |_, _| {},
+        |frame, t_ns| {
+            let xyz = frame.xyz();
+            for (_, engine, out) in &mut engines {
+                let est = engine.step(&xyz, t_ns).expect("the drone engine steps");
+                line(out, t_ns, &est);
+            }
+        },
     );
+    // Each setting reaches the engine: no two of them give the same poses.
+    for (i, (a, _, a_text)) in engines.iter().enumerate() {
+        for (b, _, b_text) in &engines[i + 1..] {
+            assert_ne!(a_text, b_text, "the {a} and {b} settings gave the same estimates");
+        }
+    }
+    for (name, _, text) in engines.iter().skip(1) {
+        std::fs::write(dir.join(format!("drone/{name}_expected.txt")), text).expect("drone expected");
+    }
     std::fs::write(
         dir.join("corrupt.onnx"),
         b"\x08\x07garbage, not a protobuf model",
@@ -194,6 +235,17 @@ fn c_program_matches_the_rust_engine_and_refuses_bad_input() {
     assert!(
         ok && text.contains("the next refused with TOO_MANY_HANDLES, a freed slot reused"),
         "the handle-limit run failed:\n{text}"
+    );
+
+    // The refinement's back ends and deskew through the C configuration (natively only).
+    let (ok, text) = run(Command::new(&exe)
+        .arg("--back-ends")
+        .arg(&drone)
+        .arg(&dir));
+    println!("{text}");
+    assert!(
+        ok && text.contains("back ends: map, both and deskew match the Rust engine"),
+        "the back-end run failed:\n{text}"
     );
 
     let have_valgrind = Command::new("valgrind").arg("--version").output().is_ok();

@@ -19,7 +19,7 @@ use crate::common::shipped_model;
 use lidarpose_verify::progress::bar;
 use clap::{Args, ValueEnum};
 use lidarpose_core::profile::Sensor;
-use lidarpose_core::refine::RefineConfig;
+use lidarpose_core::refine::{BackEnd, RefineConfig};
 use lidarpose_core::so3::rotation_from_rpy;
 use lidarpose_core::{Engine, EngineConfig};
 use lidarpose_std::io::{read_tum, TumWriter};
@@ -89,6 +89,16 @@ pub struct ReplayArgs {
     /// The geometric refinement after the network (its grid must be the recording sensor's).
     #[arg(long, value_enum, default_value = "default")]
     refine: RefineArg,
+    /// What the newer scan registers against: `pair` (the older scan), `map` (the local map
+    /// of earlier scans) or `both` (the older scan, then the map). Default: the profile's
+    /// (`pair` for every profile).
+    #[arg(long)]
+    refine_back_end: Option<BackEnd>,
+    /// Deskew a spinning sensor's sweep before the refinement (`true`/`false`). Default:
+    /// the profile's (off for every profile); refused for the flash LiDAR, which has no
+    /// sweep.
+    #[arg(long)]
+    refine_deskew: Option<bool>,
     /// Rotation from the input's sensor frame to the model's, as roll,pitch,yaw in degrees
     /// (intrinsic Z-Y-X), for data recorded in another frame convention or mount.
     #[arg(long, value_delimiter = ',', num_args = 3)]
@@ -152,6 +162,14 @@ fn engine_config(args: &ReplayArgs, model: &Path) -> Result<EngineConfig, String
         RefineArg::Default => {}
         RefineArg::Off => cfg.refine = RefineConfig::off(cfg.refine.sensor),
         RefineArg::Hdl32e => cfg.refine = Sensor::Hdl32e.refine(),
+    }
+    cfg.refine.back_end = args.refine_back_end.unwrap_or(cfg.refine.back_end);
+    cfg.refine.deskew = args.refine_deskew.unwrap_or(cfg.refine.deskew);
+    if cfg.refine.deskew && !cfg.refine.sensor.wraps() {
+        return Err(format!(
+            "--refine-deskew true deskews a spinning sensor's sweep; the {} grid has none",
+            Sensor::from(args.sensor).name()
+        ));
     }
     if let Some(rpy) = &args.extrinsic {
         let r = |i: usize| rpy.get(i).copied().unwrap_or(0.0).to_radians();

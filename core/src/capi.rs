@@ -23,11 +23,11 @@ use std::path::Path;
 
 use nalgebra::{Matrix3, Rotation3};
 
-use crate::engine::{Engine, EngineConfig, InitError};
+use crate::engine::{Engine, EngineConfig, Estimate, InitError};
 use crate::error::Error;
 use crate::health::Health;
 use crate::profile::Sensor;
-use crate::refine::RefineConfig;
+use crate::refine::{BackEnd, RefineConfig};
 
 mod memory;
 mod status;
@@ -48,15 +48,46 @@ pub enum RefineMode {
     ///
     /// Memory, fixed at `lidarpose_new` and never grown: two grids of 48 bytes a cell
     /// (flash 128 × 128: 786,432 bytes; VLP-16 16 × 1800: 1,382,400; HDL-32E 32 × 2170:
-    /// 3,333,120). The local map of the Rust API (`lidarpose_core::refine::local_map`; no
-    /// profile uses it) would add `slots · (8 + 3 · points_per_voxel) · 4` bytes, 4,194,304
-    /// at its defaults.
+    /// 3,333,120). The local map (`refine_back_end`; no profile uses it by default) adds
+    /// `slots · (8 + 3 · points_per_voxel) · 4` bytes, 4,194,304 at its defaults.
     Default = 0,
     /// Off: the network's pose is the answer.
     Off = 1,
     /// Projective point-to-plane with `refine_iterations` (1–16) and `refine_stride`
     /// (1–64).
     Projective = 2,
+}
+
+/// What the newer scan registers against (`lidarpose_config.refine_back_end`), with
+/// `LIDARPOSE_REFINE_MODE_DEFAULT` or `LIDARPOSE_REFINE_MODE_PROJECTIVE`.
+#[repr(u32)]
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum RefineBackEnd {
+    /// The sensor profile's: the older scan on every profile.
+    Default = 0,
+    /// The older scan alone (projective association on the sensor grid).
+    Pair = 1,
+    /// The local map of earlier scans alone (a voxel hash of `slots · points_per_voxel`
+    /// points in the handle's memory, 4,194,304 bytes more at the defaults), seeded by the
+    /// network's pose; each applied estimate adds its scan to the map.
+    LocalMap = 2,
+    /// The older scan, then the local map seeded by that result.
+    Both = 3,
+}
+
+/// Deskew of each newer scan before its grid is built (`lidarpose_config.refine_deskew`):
+/// every point moved to the sweep's end with the network's pose of the pair as a constant
+/// velocity. Spinning sensors only: `LIDARPOSE_REFINE_DESKEW_ON` on the flash profile is
+/// `LIDARPOSE_STATUS_INVALID_CONFIG`.
+#[repr(u32)]
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum RefineDeskew {
+    /// The sensor profile's: off on every profile.
+    Default = 0,
+    /// Off.
+    Off = 1,
+    /// On.
+    On = 2,
 }
 
 /// The model's input modality (`lidarpose_config.modality`; the paper's §3.1). A model declares
@@ -107,6 +138,10 @@ pub struct Config {
     /// A `lidarpose_input_modality` value: what the model reads. The default is the
     /// profile's depth projections.
     pub modality: u32,
+    /// A `lidarpose_refine_back_end` value: what the refinement registers against.
+    pub refine_back_end: u32,
+    /// A `lidarpose_refine_deskew` value.
+    pub refine_deskew: u32,
 }
 
 /// One estimate. All frames as in `lidarpose-core`'s `pose` module.
@@ -287,38 +322,80 @@ fn engine_config(cfg: &Config) -> Result<EngineConfig, InitError> {
             bad("extrinsic is not a rotation (finite, orthonormal to 1e-4, det +1)".into())
         })?);
     }
-    match cfg.refine {
-        0 => {}
-        1 => ec.refine = RefineConfig::off(ec.refine.sensor),
+    ec.refine = refine_config(cfg, profile, ec.refine)?;
+    Ok(ec)
+}
+
+/// The refinement of `cfg` over the profile's `shipped` one: its mode (the profile's, off,
+/// or projective with `refine_iterations` and `refine_stride`), then its back end and its
+/// deskew (each the profile's where 0). A refusal names the field, its value and its range.
+fn refine_config(
+    cfg: &Config,
+    profile: Sensor,
+    shipped: RefineConfig,
+) -> Result<RefineConfig, InitError> {
+    let bad = |text: String| InitError::new(Error::InvalidConfig, text);
+    let mut refine = match cfg.refine {
+        0 => shipped,
+        1 => RefineConfig::off(shipped.sensor),
         2 => {
             let (it, st) = (cfg.refine_iterations, cfg.refine_stride);
-            let refine = u8::try_from(it)
+            let projective = u8::try_from(it)
                 .ok()
                 .zip(u16::try_from(st).ok())
                 .map(|(i, s)| RefineConfig {
-                    // The profile's other settings (its deskew) stay.
+                    // The profile's other settings (its deskew, its back end) stay.
                     mode: crate::refine::Refinement::Projective {
                         iterations: i,
                         stride: s,
                     },
-                    ..ec.refine
+                    ..shipped
                 })
                 .filter(|r| r.validate().is_ok());
-            ec.refine = refine.ok_or_else(|| {
+            projective.ok_or_else(|| {
                 bad(std::format!(
                     "refine_iterations {it} (1 to {}) or refine_stride {st} (1 to {}) out of range",
                     crate::refine::MAX_ITERATIONS,
                     crate::refine::MAX_STRIDE
                 ))
-            })?;
+            })?
         }
         other => {
             return Err(bad(std::format!(
                 "refine {other} is not a lidarpose_refine_mode (0 to 2)"
             )))
         }
-    }
-    Ok(ec)
+    };
+    refine.back_end = match cfg.refine_back_end {
+        0 => refine.back_end,
+        1 => BackEnd::FrameToFrame,
+        2 => BackEnd::LocalMap,
+        3 => BackEnd::Both,
+        other => {
+            return Err(bad(std::format!(
+                "refine_back_end {other} is not a lidarpose_refine_back_end (0 to 3)"
+            )))
+        }
+    };
+    refine.deskew = match cfg.refine_deskew {
+        0 => refine.deskew,
+        1 => false,
+        2 => true,
+        other => {
+            return Err(bad(std::format!(
+                "refine_deskew {other} is not a lidarpose_refine_deskew (0 to 2)"
+            )))
+        }
+    };
+    refine.validate().map_err(|_| {
+        bad(std::format!(
+            "refine_deskew {} (on) deskews a spinning sensor's sweep; sensor {} ({}) has none",
+            cfg.refine_deskew,
+            cfg.sensor,
+            profile.name()
+        ))
+    })?;
+    Ok(refine)
 }
 
 /// A rotation from 9 row-major floats: finite, orthonormal to 1e-4, det +1.
@@ -360,6 +437,8 @@ pub unsafe extern "C" fn lidarpose_config_default(sensor: u32, out: *mut Config)
             has_expected_sha256: 0,
             expected_sha256: [0; 32],
             modality: InputModality::Depth as u32,
+            refine_back_end: RefineBackEnd::Default as u32,
+            refine_deskew: RefineDeskew::Default as u32,
         };
         // SAFETY: `out` is non-null and writable per the contract.
         unsafe { out.write(cfg) };
@@ -471,20 +550,10 @@ pub unsafe extern "C" fn lidarpose_push_scan_with_prior(
         if let Some(refused) = null_argument("push_scan", &args) {
             return refused;
         }
-        let prior = if rotation_prior.is_null() {
-            None
-        } else {
-            // SAFETY: non-null and readable for 9 floats per the contract.
-            let m = unsafe { rotation_prior.cast::<[f32; 9]>().read_unaligned() };
-            match rotation(&m) {
-                Some(r) => Some(r),
-                None => {
-                    return refuse(
-                        Error::InvalidConfig,
-                        format_args!("push_scan: rotation_prior is not a rotation (finite, orthonormal to 1e-4, det +1)"),
-                    )
-                }
-            }
+        // SAFETY: `rotation_prior` is null or readable for 9 floats per the contract.
+        let prior = match unsafe { read_prior(rotation_prior) } {
+            Ok(p) => p,
+            Err(refused) => return refused,
         };
         // SAFETY: live handle, used by one thread at a time, per the contract.
         let h = unsafe { &mut *handle };
@@ -502,18 +571,7 @@ pub unsafe extern "C" fn lidarpose_push_scan_with_prior(
         }));
         let estimate = match result {
             Ok(Ok(e)) => e,
-            Ok(Err(e)) => {
-                let capacity = h.engine.config().projection.max_points;
-                let a = h.engine.arena_stats().unwrap_or_default();
-                return refuse(
-                    e,
-                    format_args!(
-                        "push_scan: scan of {n} points (capacity {capacity}) at t_ns {t_ns}: {e} \
-                         (frame arena {} bytes, high-water {})",
-                        a.capacity, a.high_water
-                    ),
-                );
-            }
+            Ok(Err(e)) => return scan_refused(&h.engine, e, n, t_ns),
             Err(_) => {
                 h.poisoned = true;
                 return refuse(
@@ -522,10 +580,52 @@ pub unsafe extern "C" fn lidarpose_push_scan_with_prior(
                 );
             }
         };
+        // SAFETY: `out` is non-null and writable per the contract.
+        unsafe { out.write(CEstimate::from(&estimate)) };
+        Status::Ok
+    })
+}
+
+/// The rotation prior at `rotation_prior` (null: none), or its refusal
+/// (`InvalidConfig`) when it is not a rotation.
+///
+/// # Safety
+/// `rotation_prior` is null or readable for 9 floats.
+unsafe fn read_prior(rotation_prior: *const f32) -> Result<Option<Rotation3<f32>>, Status> {
+    if rotation_prior.is_null() {
+        return Ok(None);
+    }
+    // SAFETY: non-null and readable for 9 floats per the contract.
+    let m = unsafe { rotation_prior.cast::<[f32; 9]>().read_unaligned() };
+    rotation(&m).map(Some).ok_or_else(|| {
+        refuse(
+            Error::InvalidConfig,
+            format_args!("push_scan: rotation_prior is not a rotation (finite, orthonormal to 1e-4, det +1)"),
+        )
+    })
+}
+
+/// A refused scan's status, with the scan, the capacity and the frame arena named for
+/// `lidarpose_last_error`.
+fn scan_refused(engine: &Engine, e: Error, n: usize, t_ns: u64) -> Status {
+    let capacity = engine.config().projection.max_points;
+    let a = engine.arena_stats().unwrap_or_default();
+    refuse(
+        e,
+        format_args!(
+            "push_scan: scan of {n} points (capacity {capacity}) at t_ns {t_ns}: {e} \
+             (frame arena {} bytes, high-water {})",
+            a.capacity, a.high_water
+        ),
+    )
+}
+
+impl From<&Estimate> for CEstimate {
+    fn from(estimate: &Estimate) -> Self {
         let r = estimate.relative.rotation.matrix();
         let q = estimate.pose.rotation;
         let t = estimate.pose.translation.vector;
-        let c = CEstimate {
+        CEstimate {
             rotation: [
                 r.m11, r.m12, r.m13, r.m21, r.m22, r.m23, r.m31, r.m32, r.m33,
             ],
@@ -534,11 +634,8 @@ pub unsafe extern "C" fn lidarpose_push_scan_with_prior(
             orientation: [q.w, q.i, q.j, q.k],
             raw: estimate.raw,
             health: estimate.health,
-        };
-        // SAFETY: `out` is non-null and writable per the contract.
-        unsafe { out.write(c) };
-        Status::Ok
-    })
+        }
+    }
 }
 
 /// Forgets the sequence: zero LSTM state, empty projector, W reset. The next scan is a

@@ -46,6 +46,7 @@
     clippy::expect_used,
     clippy::indexing_slicing,
     clippy::panic,
+    clippy::too_many_lines,
     unsafe_code,
     missing_docs
 )]

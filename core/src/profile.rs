@@ -7,8 +7,8 @@
 //! simulator's sensors are built from [`Sensor::geometry`], and the refinement's grid from the
 //! same geometry ([`SensorGeometry::grid`]), so the two cannot disagree.
 //!
-//! The settings were chosen on the validation split; why, and what they measure, is in
-//! models/MODEL_CARD.md.
+//! The settings were chosen on the validation split; what they measure is in
+//! models/MODEL_CARD.md, and why, study by study, in models/train/results/.
 
 use crate::align::{AlignConfig, AlignInput, Level};
 use crate::projection::{Modality, Normalization, ProjectionConfig};
@@ -276,7 +276,7 @@ impl Sensor {
     /// (issue #18, third session): with its solution remapping, 4 iterations tied with 6 on
     /// its validation split (10.43 / 9.05 % against 10.45 / 9.09 % mean / median T_error) and
     /// on the 40-descent selection campaign (9.55 / 9.19 against 9.53 / 9.15), at two
-    /// settled passes fewer (models/MODEL_CARD.md, "Speed and footprint").
+    /// settled passes fewer (models/train/results/drone-remapping-and-local-map.md).
     pub const fn refine_iterations_stride(self) -> (u8, u16) {
         match self {
             Sensor::FlashLunar => (6, 6),
@@ -327,7 +327,7 @@ impl Sensor {
     /// 10.41, against 10.45 / 9.09 for the pair with remapping), at over twice the
     /// refinement's time. The VLP-16's 3 cm range noise is five times a frame's motion:
     /// the map's nearest points and voxel normals are noisier than the pair's grid normals
-    /// (models/MODEL_CARD.md, "The local map").
+    /// (models/train/results/drone-remapping-and-local-map.md).
     pub const fn back_end(self) -> BackEnd {
         BackEnd::FrameToFrame
     }
@@ -342,55 +342,6 @@ impl Sensor {
             back_end: self.back_end(),
             ..RefineConfig::projective(self.grid(), iterations, stride)
         }
-    }
-
-    /// The engine's configuration: projection, frame period and refinement as shipped.
-    #[cfg(feature = "tract")]
-    pub fn engine_config(self) -> crate::engine::EngineConfig {
-        crate::engine::EngineConfig {
-            frame_period_ns: self.frame_period_ns(),
-            refine: self.refine(),
-            ..crate::engine::EngineConfig::new(self.projection())
-        }
-    }
-}
-
-#[cfg(feature = "tract")]
-impl Sensor {
-    /// The engine configuration for the model file at `path`: [`Sensor::engine_config`],
-    /// with [`Sensor::rse_projection`] where the model declares the `rse` modality
-    /// ([`crate::engine::declared_input`]), on the planes it declares where they bin the
-    /// flash grid (the `paper-rse` preset's 128 × 64 images; the flight model's are the
-    /// profile's 64 × 64). A depth model and an RSE model then load through the same call;
-    /// an `rse` model on a profile without that projection is refused (`ModalityMismatch`,
-    /// naming both). Every other field is then checked at init as for any model.
-    pub fn engine_config_for(
-        self,
-        path: impl AsRef<std::path::Path>,
-    ) -> Result<crate::engine::EngineConfig, crate::engine::InitError> {
-        let mut cfg = self.engine_config();
-        let declared = crate::engine::declared_input(path)?;
-        if declared.modality == "rse" {
-            let mut rse = self.rse_projection().ok_or_else(|| crate::engine::InitError {
-                code: crate::error::Error::ModalityMismatch,
-                detail: std::format!(
-                    "the model's modality (lidarpose.modality) is rse, and the {} profile has depth only",
-                    self.name()
-                ),
-            })?;
-            if let Some((plane_h, plane_w)) = declared.planes {
-                let sized = ProjectionConfig {
-                    plane_h,
-                    plane_w,
-                    ..rse
-                };
-                if sized.validate().is_ok() {
-                    rse = sized;
-                }
-            }
-            cfg.projection = rse;
-        }
-        Ok(cfg)
     }
 }
 

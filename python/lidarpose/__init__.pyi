@@ -51,12 +51,21 @@ class Engine:
     the integrity monitor."""
 
     def __init__(
-        self, sensor: str = "flash", model: Optional[_Path] = None, refine: str = "default"
+        self,
+        sensor: str = "flash",
+        model: Optional[_Path] = None,
+        refine: str = "default",
+        back_end: str = "default",
+        deskew: Optional[bool] = None,
     ) -> None:
         """``sensor``: ``flash`` (lunar flash LiDAR), ``vlp16`` (drone) or ``hdl32e``
         (also the long names ``flash-lunar``, ``vlp16-drone``); its shipped model unless
-        ``model`` names an ONNX file; ``refine``: ``default`` or ``off``. Raises
-        ``InitError``."""
+        ``model`` names an ONNX file; ``refine``: ``default`` or ``off``; ``back_end``: what
+        the newer scan registers against, ``default`` (the profile's, ``pair``), ``pair``
+        (the older scan), ``map`` (the local map of earlier scans) or ``both``; ``deskew``:
+        deskew a spinning sensor's sweep first (``None``: the profile's, off). Raises
+        ``InitError``, or ``ValueError`` for an unknown ``refine``/``back_end`` or
+        ``deskew=True`` on the flash LiDAR, which has no sweep."""
     def step(
         self,
         scan: npt.ArrayLike,

@@ -6,7 +6,7 @@
 use crate::errors;
 use lidarpose_core::health::{self, Health};
 use lidarpose_core::profile::Sensor;
-use lidarpose_core::refine::RefineConfig;
+use lidarpose_core::refine::{BackEnd, RefineConfig};
 use nalgebra::{Matrix3, Rotation3};
 use numpy::ndarray::Array2;
 use numpy::{
@@ -45,10 +45,29 @@ pub fn shipped_model(sensor: Sensor) -> &'static [u8] {
     }
 }
 
-/// The engine configuration of `sensor` with `refine` (`default` or `off`).
-pub fn config(sensor: Sensor, refine: &str) -> PyResult<lidarpose_core::EngineConfig> {
+/// The refinement a user picks: `refine` (`default` or `off`), the back end (`default`,
+/// `pair`, `map` or `both`) and the deskew (`None` for the profile's).
+#[derive(Copy, Clone)]
+pub struct RefineChoice<'a> {
+    /// `default` or `off`.
+    pub refine: &'a str,
+    /// `default` (the profile's), `pair`, `map` or `both`.
+    pub back_end: &'a str,
+    /// Deskew a spinning sensor's sweep; `None` for the profile's.
+    pub deskew: Option<bool>,
+}
+
+/// The profile's refinement, as shipped.
+pub const SHIPPED: RefineChoice<'static> = RefineChoice {
+    refine: "default",
+    back_end: "default",
+    deskew: None,
+};
+
+/// The engine configuration of `sensor` with the refinement `choice`.
+pub fn config(sensor: Sensor, choice: RefineChoice<'_>) -> PyResult<lidarpose_core::EngineConfig> {
     let mut cfg = sensor.engine_config();
-    match refine {
+    match choice.refine {
         "default" => {}
         "off" => cfg.refine = RefineConfig::off(cfg.refine.sensor),
         other => {
@@ -56,6 +75,21 @@ pub fn config(sensor: Sensor, refine: &str) -> PyResult<lidarpose_core::EngineCo
                 "refine {other:?} is neither \"default\" nor \"off\""
             )))
         }
+    }
+    cfg.refine.back_end = match choice.back_end {
+        "default" => cfg.refine.back_end,
+        name => BackEnd::from_name(name).ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "back_end {name:?} is none of \"default\", \"pair\", \"map\", \"both\""
+            ))
+        })?,
+    };
+    cfg.refine.deskew = choice.deskew.unwrap_or(cfg.refine.deskew);
+    if cfg.refine.deskew && !cfg.refine.sensor.wraps() {
+        return Err(PyValueError::new_err(format!(
+            "deskew=True deskews a spinning sensor's sweep; sensor {:?} has none",
+            sensor.name()
+        )));
     }
     Ok(cfg)
 }
@@ -65,9 +99,9 @@ pub fn make_engine(
     py: Python<'_>,
     sensor: Sensor,
     model: Option<&PathBuf>,
-    refine: &str,
+    choice: RefineChoice<'_>,
 ) -> PyResult<lidarpose_core::Engine> {
-    let mut cfg = config(sensor, refine)?;
+    let mut cfg = config(sensor, choice)?;
     let made = py.detach(|| match model {
         // The projection of the modality the file declares (depth, or the flash LiDAR's
         // range, slope and elevation images).
@@ -98,13 +132,28 @@ pub struct Engine {
 
 #[pymethods]
 impl Engine {
-    /// `Engine(sensor="flash", model=None, refine="default")`.
+    /// `Engine(sensor="flash", model=None, refine="default", back_end="default",
+    /// deskew=None)`: `back_end` is what the newer scan registers against (`pair`, the
+    /// older scan; `map`, the local map of earlier scans; `both`), `deskew` whether a
+    /// spinning sensor's sweep is deskewed first (`None`: the profile's).
     #[new]
-    #[pyo3(signature = (sensor = "flash", model = None, refine = "default"))]
-    fn new(py: Python<'_>, sensor: &str, model: Option<PathBuf>, refine: &str) -> PyResult<Self> {
+    #[pyo3(signature = (sensor = "flash", model = None, refine = "default", back_end = "default", deskew = None))]
+    fn new(
+        py: Python<'_>,
+        sensor: &str,
+        model: Option<PathBuf>,
+        refine: &str,
+        back_end: &str,
+        deskew: Option<bool>,
+    ) -> PyResult<Self> {
         let sensor = sensor_named(sensor)?;
+        let choice = RefineChoice {
+            refine,
+            back_end,
+            deskew,
+        };
         Ok(Engine {
-            inner: make_engine(py, sensor, model.as_ref(), refine)?,
+            inner: make_engine(py, sensor, model.as_ref(), choice)?,
             sensor,
         })
     }

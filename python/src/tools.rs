@@ -2,7 +2,7 @@
 //! simulator's one sequence, and a replay that never leaves Rust (for the bit-identity
 //! check of the Python loop).
 
-use crate::engine::{make_engine, sensor_named};
+use crate::engine::{make_engine, sensor_named, RefineChoice, SHIPPED};
 use crate::errors;
 use lidarpose_std::replay::Source;
 use lidarpose_std::sim::scenario::{default_sensor, flight, terrain_in};
@@ -110,7 +110,7 @@ pub fn replay_in_rust<'py>(
     refine: &str,
 ) -> PyResult<Bound<'py, PyArray3<f64>>> {
     let sensor = sensor_named(sensor)?;
-    let mut engine = make_engine(py, sensor, None, refine)?;
+    let mut engine = make_engine(py, sensor, None, RefineChoice { refine, ..SHIPPED })?;
     let mut source =
         Source::open(&input, None, sensor.frame_period_ns()).map_err(|e| errors::io(py, e))?;
     let poses = py.detach(|| {

@@ -13,3 +13,13 @@ def lunar_seq(tmp_path_factory):
     )
     assert summary["frames"] > 50
     return out
+
+
+@pytest.fixture(scope="session")
+def drone_seq(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sim") / "drone"
+    summary = lidarpose.simulate(
+        scenario="drone-mockup", terrain_seed=5, seed=5, out=str(out), mcap=False
+    )
+    assert summary["frames"] > 20
+    return out

@@ -41,11 +41,18 @@ def scored_replay(eng, seq, est):
     return lidarpose.metrics(str(est), str(seq / "poses_tum.txt")), stamps, poses
 
 
+# 1.5 × the refined lunar system's 0.087 % on the conftest sequence (the rse model: 0.087 %).
+LUNAR_REFINED_BOUND_PCT = 0.13
+
+
 def test_the_python_replay_is_scored_by_the_verification_metrics(lunar_seq, tmp_path):
     est = tmp_path / "est_tum.txt"
     m, stamps, poses = scored_replay(lidarpose.Engine(sensor="flash"), lunar_seq, est)
-    # The shipped lunar system drifts well under 1 % (models/MODEL_CARD.md).
-    assert 0.0 < m["t_error_pct"] < 1.0, m
+    # Measured on this sequence (lunar-descent, terrain 5, seed 5; `lidarpose simulate
+    # --terrain-seed 5 --seed 5`, then `lidarpose replay --refine default|off`): 0.087 % with
+    # the refinement, 0.188 % without. The bound is the refined figure × 1.5, so the network
+    # alone fails it.
+    assert 0.0 < m["t_error_pct"] < LUNAR_REFINED_BOUND_PCT, m
     assert {"e_t_m", "e_t_se3_m", "rpe_1frame_m", "rpy_mae_deg", "segments"} <= m.keys()
     with pytest.raises(ValueError):
         lidarpose.write_tum(str(est), stamps[:-1], poses)
@@ -137,8 +144,34 @@ def test_the_rse_model_loads_through_the_same_call_and_a_spinning_profile_refuse
     # engine makes those images from the same scans, with no other argument.
     eng = lidarpose.Engine(sensor="flash", model=str(RSE_MODEL))
     m, _, _ = scored_replay(eng, lunar_seq, tmp_path / "rse_tum.txt")
-    assert 0.0 < m["t_error_pct"] < 1.0, m
+    # Measured 0.087 % (`lidarpose replay --model models/flight_rse.onnx`); bound × 1.5.
+    assert 0.0 < m["t_error_pct"] < LUNAR_REFINED_BOUND_PCT, m
     with pytest.raises(lidarpose.InitError) as refused:
         lidarpose.Engine(sensor="vlp16", model=str(RSE_MODEL))
     assert refused.value.status_name == "ModalityMismatch"
     assert "rse" in str(refused.value) and "vlp16-drone" in str(refused.value)
+
+
+def test_every_refinement_back_end_and_the_deskew_are_selectable(drone_seq):
+    # The local map (`map`, `both`) and the deskew of the sweep are no profile's default
+    # (models/MODEL_CARD.md, "Limits"); Python selects them as the C configuration does.
+    scans = list(lidarpose.read_kitti(drone_seq))[:12]
+
+    def run(**choice):
+        eng = lidarpose.Engine(sensor="vlp16", **choice)
+        return [eng.step(s, t) for s, t in scans]
+
+    pair = run()
+    assert all(
+        np.array_equal(a.pose, b.pose) for a, b in zip(pair, run(back_end="pair", deskew=False))
+    )
+    for choice in ({"back_end": "map"}, {"back_end": "both"}, {"deskew": True}):
+        got = run(**choice)
+        refined = sum(e.health["refined"] for e in got[1:])
+        assert refined == len(got) - 1, (choice, refined)
+        assert not all(np.array_equal(a.pose, b.pose) for a, b in zip(got, pair)), choice
+    with pytest.raises(ValueError, match="back_end"):
+        lidarpose.Engine(sensor="vlp16", back_end="octree")
+    # The flash LiDAR has no sweep to deskew.
+    with pytest.raises(ValueError, match="deskew"):
+        lidarpose.Engine(sensor="flash", deskew=True)

@@ -3,6 +3,8 @@
  *
  *   lidarpose_c_check MODEL MISMATCHED_MODEL RSE_MODEL FIXTURE_DIR FRAMES TOLERANCE
  *   lidarpose_c_check --out-of-memory MODEL      (under a limited address space)
+ *   lidarpose_c_check --handles MODEL            (the handle limit)
+ *   lidarpose_c_check --back-ends DRONE_MODEL FIXTURE_DIR   (the refinement's back ends)
  *
  * FIXTURE_DIR holds a short simulated sequence in the KITTI layout (velodyne/NNNNNN.bin:
  * float32 x, y, z, intensity; times.txt: seconds) and expected.txt, the Rust engine's
@@ -561,6 +563,93 @@ static int check_out_of_memory(const char *model) {
     return 0;
 }
 
+/* The refinement's back ends and deskew (lidarpose_config.refine_back_end, refine_deskew):
+ * the drone sequence (FIXTURE_DIR/drone) through the VLP-16 profile with the local map, with
+ * the older scan then the map, and with the sweep deskewed, each against the Rust engine's
+ * poses of the same setting (drone/map_expected.txt, both_expected.txt, deskew_expected.txt,
+ * which capi/tests/c_program.rs checks differ from one another and from the default's), bit
+ * for bit. A value out of range, and deskew on the flash profile, are refused at
+ * lidarpose_new with LIDARPOSE_STATUS_INVALID_CONFIG naming the field. */
+static int check_back_ends(const char *drone_model, const char *dir) {
+    char seq[2048];
+    if (snprintf(seq, sizeof seq, "%s/drone", dir) >= (int)sizeof seq) {
+        CHECK(0, "back ends: fixture path too long");
+        return 1;
+    }
+    const struct {
+        const char *expected;
+        uint32_t back_end, deskew;
+    } settings[] = {
+        {"map_expected.txt", LIDARPOSE_REFINE_BACK_END_LOCAL_MAP, LIDARPOSE_REFINE_DESKEW_DEFAULT},
+        {"both_expected.txt", LIDARPOSE_REFINE_BACK_END_BOTH, LIDARPOSE_REFINE_DESKEW_DEFAULT},
+        {"deskew_expected.txt", LIDARPOSE_REFINE_BACK_END_PAIR, LIDARPOSE_REFINE_DESKEW_ON},
+    };
+    for (size_t i = 0; i < sizeof settings / sizeof settings[0]; i++) {
+        expected_frame expected[MAX_FRAMES];
+        int frames = read_expected_file(seq, settings[i].expected, expected, MAX_FRAMES);
+        CHECK(frames >= 3, "%s has %d frames", settings[i].expected, frames);
+        lidarpose_config cfg;
+        CHECK_STATUS(lidarpose_config_default(LIDARPOSE_SENSOR_VLP16_DRONE, &cfg), LIDARPOSE_STATUS_OK);
+        CHECK(cfg.refine_back_end == LIDARPOSE_REFINE_BACK_END_DEFAULT &&
+                  cfg.refine_deskew == LIDARPOSE_REFINE_DESKEW_DEFAULT,
+              "config defaults: back end %u, deskew %u", (unsigned)cfg.refine_back_end,
+              (unsigned)cfg.refine_deskew);
+        cfg.refine_back_end = settings[i].back_end;
+        cfg.refine_deskew = settings[i].deskew;
+        lidarpose *lp = NULL;
+        lidarpose_status s = lidarpose_new(drone_model, &cfg, &lp);
+        CHECK(s == LIDARPOSE_STATUS_OK, "%s: lidarpose_new: %s (%s)", settings[i].expected,
+              lidarpose_status_str(s), lidarpose_last_error());
+        if (s != LIDARPOSE_STATUS_OK) {
+            continue;
+        }
+        int refined = 0;
+        for (int k = 0; k < frames; k++) {
+            size_t n = 0;
+            float *xyz = read_scan(seq, k, &n);
+            CHECK(xyz != NULL, "%s: cannot read scan %d", settings[i].expected, k);
+            if (!xyz) {
+                break;
+            }
+            lidarpose_estimate est;
+            CHECK_STATUS(lidarpose_push_scan(lp, xyz, n, expected[k].t_ns, &est), LIDARPOSE_STATUS_OK);
+            free(xyz);
+            refined += (est.health.flags & LIDARPOSE_HEALTH_REFINED) != 0;
+            int same = est.health.flags == expected[k].flags;
+            for (int j = 0; j < 3; j++) {
+                same = same && est.position[j] == expected[k].position[j];
+            }
+            for (int j = 0; j < 4; j++) {
+                same = same && est.orientation[j] == expected[k].orientation[j];
+            }
+            CHECK(same, "%s frame %d: pose or flags differ from the Rust engine's", settings[i].expected, k);
+        }
+        CHECK(refined >= frames - 2, "%s: %d of %d frames refined", settings[i].expected, refined, frames);
+        lidarpose_free(lp);
+    }
+    lidarpose_config bad;
+    lidarpose *untouched = (lidarpose *)0x1;
+    lidarpose_config_default(LIDARPOSE_SENSOR_VLP16_DRONE, &bad);
+    bad.refine_back_end = 4;
+    CHECK_STATUS(lidarpose_new(drone_model, &bad, &untouched), LIDARPOSE_STATUS_INVALID_CONFIG);
+    CHECK_ERROR_NAMES("refine_back_end 4");
+    lidarpose_config_default(LIDARPOSE_SENSOR_VLP16_DRONE, &bad);
+    bad.refine_deskew = 3;
+    CHECK_STATUS(lidarpose_new(drone_model, &bad, &untouched), LIDARPOSE_STATUS_INVALID_CONFIG);
+    CHECK_ERROR_NAMES("refine_deskew 3");
+    lidarpose_config_default(LIDARPOSE_SENSOR_FLASH_LUNAR, &bad);
+    bad.refine_deskew = LIDARPOSE_REFINE_DESKEW_ON;
+    CHECK_STATUS(lidarpose_new(drone_model, &bad, &untouched), LIDARPOSE_STATUS_INVALID_CONFIG);
+    CHECK_ERROR_NAMES("refine_deskew 2");
+    CHECK(untouched == (lidarpose *)0x1, "handle written on a refused configuration");
+    if (failures) {
+        fprintf(stderr, "%d back-end check(s) failed\n", failures);
+        return 1;
+    }
+    printf("back ends: map, both and deskew match the Rust engine; bad settings refused\n");
+    return 0;
+}
+
 /* At most 64 handles hold a frame arena at once (the header's memory section): the 65th
  * lidarpose_new is LIDARPOSE_STATUS_TOO_MANY_HANDLES, names the field and leaves the handle
  * untouched; freeing one handle lets the next one in. */
@@ -611,10 +700,14 @@ int main(int argc, char **argv) {
     if (argc == 3 && strcmp(argv[1], "--handles") == 0) {
         return check_handle_limit(argv[2]);
     }
+    if (argc == 4 && strcmp(argv[1], "--back-ends") == 0) {
+        return check_back_ends(argv[2], argv[3]);
+    }
     if (argc != 7) {
         fprintf(stderr, "usage: %s MODEL MISMATCHED_MODEL RSE_MODEL FIXTURE_DIR FRAMES TOLERANCE\n"
                         "       %s --out-of-memory MODEL\n"
-                        "       %s --handles MODEL\n", argv[0], argv[0], argv[0]);
+                        "       %s --handles MODEL\n"
+                        "       %s --back-ends DRONE_MODEL FIXTURE_DIR\n", argv[0], argv[0], argv[0], argv[0]);
         return 2;
     }
     const char *model = argv[1], *mismatched = argv[2], *rse_model = argv[3], *dir = argv[4];

@@ -81,8 +81,7 @@ pub enum AlignInput {
     /// normalized MSE `train.py` prints) was 0.66–0.67 for t_x and 0.70–0.76 for the
     /// boresight turn on the range image or on `r · cos e` per pixel, 0.26 and 0.57 on this
     /// map splatted one return per cell, and 0.011 and 0.024 on it looked up (the depth
-    /// projection's XY plane: 0.073 and 0.235); models/MODEL_CARD.md, "Range, slope and
-    /// elevation".
+    /// projection's XY plane: 0.073 and 0.235); models/train/results/rse-modality.md.
     OrthographicDepth {
         /// The flash LiDAR's grid (a pinhole grid whose sides are multiples of the plane's).
         sensor: SensorGrid,

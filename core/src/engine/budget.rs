@@ -117,6 +117,19 @@ pub(super) fn needed(
     ))
 }
 
+impl Drop for Engine {
+    /// Gives the arena back whole: see [`release_thread_cache`]. Only when the
+    /// arena holds blocks (after frames), so an engine fresh from init drops at no cost.
+    fn drop(&mut self) {
+        // Never while unwinding: a second panic there would abort the host.
+        if !std::thread::panicking() && self.arena_stats().is_some_and(|a| a.in_use > 0) {
+            if let Ok(blank) = crate::owned::filled(self.cfg.projection.pair_len(), 0.0f32) {
+                release_thread_cache(self, &blank);
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -29,12 +29,14 @@ pub mod arena;
 mod budget;
 mod config;
 mod estimate;
+mod init;
+mod interface;
+mod metadata;
 mod model;
 mod network;
+mod sensor_config;
 mod stages;
 
-use std::format;
-use std::path::Path;
 use std::vec::Vec;
 
 use nalgebra::Rotation3;
@@ -43,16 +45,16 @@ use tract_onnx::prelude::*;
 use crate::align::Aligner;
 use crate::error::Error;
 use crate::health::{Health, HEALTH_ARENA_OFF};
-use crate::pose::{PoseAccumulator, RawPose, RelativePose};
+use crate::pose::{PoseAccumulator, RelativePose};
 use crate::projection::Projector;
-use crate::refine::Refiner;
+use crate::refine::{Refined, Refiner};
 use arena::{ArenaStats, HandleArena};
-use model::LoadedModel;
 use network::State;
 use stages::Clock;
 
 pub use config::{EngineConfig, InitError};
 pub use estimate::{Estimate, StageTimes};
+pub use init::{declared_input, DeclaredInput};
 pub use model::{ModelInfo, TranslationScale, CONTRACT_VERSION, SUPPORTED_CONTRACTS};
 pub use network::NetworkOutput;
 pub use stages::MAX_SCAN_INTERVAL_NS;
@@ -81,58 +83,6 @@ pub struct Engine {
     arena: Option<HandleArena>,
 }
 
-/// The model file's bytes (`ModelUnreadable` naming the path when it cannot be read).
-fn read_model(path: &Path) -> Result<Vec<u8>, InitError> {
-    std::fs::read(path).map_err(|e| {
-        InitError::new(
-            Error::ModelUnreadable,
-            format!("cannot read {}: {e}", path.display()),
-        )
-    })
-}
-
-/// What a model file says of its input, read from its metadata without building the
-/// network ([`declared_input`]).
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct DeclaredInput {
-    /// `lidarpose.modality`: `depth` or `rse` (`depth` for a model that has none).
-    pub modality: std::string::String,
-    /// `lidarpose.plane_h` and `lidarpose.plane_w`, where both are numbers.
-    pub planes: Option<(usize, usize)>,
-}
-
-/// What the model file at `path` declares of its input, for a caller that picks the
-/// projection of a model it is handed ([`crate::profile::Sensor::engine_config_for`]).
-pub fn declared_input(path: impl AsRef<Path>) -> Result<DeclaredInput, InitError> {
-    let proto = model::decode(&read_model(path.as_ref())?)?;
-    let number = |key| model::metadata(&proto, key).and_then(|v| v.trim().parse::<usize>().ok());
-    Ok(DeclaredInput {
-        modality: model::metadata(&proto, "modality").unwrap_or_else(|| "depth".into()),
-        planes: number("plane_h").zip(number("plane_w")),
-    })
-}
-
-/// The file at `path` checked against `expected` and decoded; its bytes are freed on return.
-fn read_and_decode(
-    path: &Path,
-    expected: Option<[u8; 32]>,
-) -> Result<([u8; 32], model::ModelProto), InitError> {
-    model::digest_and_decode(&read_model(path)?, expected)
-}
-
-impl Drop for Engine {
-    /// Gives the arena back whole: see [`budget::release_thread_cache`]. Only when the
-    /// arena holds blocks (after frames), so an engine fresh from init drops at no cost.
-    fn drop(&mut self) {
-        // Never while unwinding: a second panic there would abort the host.
-        if !std::thread::panicking() && self.arena_stats().is_some_and(|a| a.in_use > 0) {
-            if let Ok(blank) = crate::owned::filled(self.cfg.projection.pair_len(), 0.0f32) {
-                budget::release_thread_cache(self, &blank);
-            }
-        }
-    }
-}
-
 /// What a successful step changes, applied only once the whole frame has succeeded.
 struct Commit {
     t_ns: u64,
@@ -144,128 +94,6 @@ struct Commit {
 }
 
 impl Engine {
-    /// Loads the ONNX model in `bytes`, validates it against `cfg`, optimizes it, makes the
-    /// plan and a reused state, reserves the engine's frame arena and proves it by warm-up
-    /// inferences (see [`Engine::assemble`]).
-    pub fn new(bytes: &[u8], cfg: EngineConfig) -> Result<Engine, InitError> {
-        cfg.validate()?;
-        let (digest, proto) = model::digest_and_decode(bytes, cfg.expected_sha256)?;
-        Engine::with_valid_config(digest, proto, cfg)
-    }
-
-    /// [`Engine::new`] once `cfg` has passed [`EngineConfig::validate`]. An arena too small
-    /// for the warm-up is refused with the size that would do ([`budget::needed`]).
-    fn with_valid_config(
-        digest: [u8; 32],
-        proto: model::ModelProto,
-        cfg: EngineConfig,
-    ) -> Result<Engine, InitError> {
-        let loaded = model::load(proto, &cfg.projection)?;
-        match Engine::assemble(&loaded, digest, cfg) {
-            Err(e) if e.code == Error::ArenaExhausted => {
-                let needed = budget::needed(&loaded, digest, cfg)?;
-                Err(InitError::new(
-                    Error::ArenaExhausted,
-                    format!(
-                        "arena_bytes {} is too small for this model and configuration: its \
-                         frames need {needed} bytes (lidarpose_arena_bytes_needed)",
-                        cfg.arena_bytes
-                    ),
-                ))
-            }
-            other => other,
-        }
-    }
-
-    /// The engine over a loaded model: the reused state, the projector, the refiner and the
-    /// buffers, all allocated here and fallibly; then the frame arena of `cfg.arena_bytes`,
-    /// proven by [`budget::WARM_UPS_IN_ARENA`] inferences inside it (`ArenaExhausted` when
-    /// they do not fit).
-    fn assemble(
-        loaded: &LoadedModel,
-        digest: [u8; 32],
-        cfg: EngineConfig,
-    ) -> Result<Engine, InitError> {
-        let p = cfg.projection;
-        let state = TypedSimpleState::new(&loaded.plan)
-            .map_err(|e| InitError::new(Error::ModelMismatch, format!("no state: {e}")))?;
-        let carried = network::zero_state(loaded.info.recurrent)
-            .map_err(|e| InitError::new(e, "state tensors"))?;
-        let mut projector =
-            Projector::with_owned_storage(p).map_err(|e| InitError::new(e, "projector storage"))?;
-        let refiner = Refiner::with_owned_storage(cfg.refine).map_err(|e| {
-            InitError::new(
-                e,
-                format!("refinement configuration out of range: {:?}", cfg.refine),
-            )
-        })?;
-        let aligner = match &loaded.info.align {
-            Some(a) => {
-                let storage = crate::owned::filled(a.storage_len(), 0.0f32)
-                    .map_err(|e| InitError::new(e, "alignment storage"))?;
-                Some(
-                    Aligner::new(a.clone(), storage)
-                        .map_err(|e| InitError::new(e, "alignment configuration"))?,
-                )
-            }
-            None => None,
-        };
-        // Every frame does the same work (see `Projector::set_constant_cost`).
-        projector.set_constant_cost(true);
-        let rotated = crate::owned::filled(p.max_points, [0.0; 3]).map_err(|e| {
-            InitError::new(
-                e,
-                format!("the extrinsic's buffer of {} points", p.max_points),
-            )
-        })?;
-        let image = Tensor::zero::<f32>(&[1, 1, 6 * p.plane_h, p.plane_w])
-            .map(Arc::new)
-            .map_err(|e| InitError::new(Error::OutOfMemory, format!("the image tensor: {e}")))?;
-        let arena = HandleArena::new(cfg.arena_bytes).map_err(|e| {
-            let why = match e {
-                Error::OutOfMemory => "the system refused it".into(),
-                _ => format!(
-                    "all {} frame arenas are held by live handles",
-                    arena::MAX_ARENAS
-                ),
-            };
-            InitError::new(
-                e,
-                format!(
-                    "frame arena of {} bytes (arena_bytes): {why}",
-                    cfg.arena_bytes
-                ),
-            )
-        })?;
-        let mut engine = Engine {
-            cfg,
-            info: loaded.info.clone(),
-            state,
-            image,
-            carried,
-            projector,
-            aligner,
-            refiner,
-            rotated,
-            accumulator: PoseAccumulator::new(),
-            last_t_ns: None,
-            frames: 0,
-            digest,
-            arena,
-        };
-        budget::warm_up(&mut engine)?;
-        Ok(engine)
-    }
-
-    /// [`Engine::new`] on the file at `path`. The configuration is checked before the file
-    /// is read, so a refusal names the field whatever the file.
-    pub fn from_path(path: impl AsRef<Path>, cfg: EngineConfig) -> Result<Engine, InitError> {
-        cfg.validate()?;
-        // The file's bytes are dropped once decoded, before the graph is built.
-        let (digest, proto) = read_and_decode(path.as_ref(), cfg.expected_sha256)?;
-        Engine::with_valid_config(digest, proto, cfg)
-    }
-
     /// What the model is.
     pub fn model_info(&self) -> &ModelInfo {
         &self.info
@@ -285,35 +113,6 @@ impl Engine {
     /// [`arena::FrameArena`] is not the global allocator.
     pub fn arena_stats(&self) -> Option<ArenaStats> {
         self.arena.as_ref().map(HandleArena::stats)
-    }
-
-    /// The frame-arena bytes that the model in `bytes` needs under `cfg` (whose
-    /// `arena_bytes` is ignored): measured by warm-up inferences in a generous arena, then
-    /// proven by an engine with that arena. See [`budget::needed`].
-    pub fn arena_bytes_needed(bytes: &[u8], cfg: EngineConfig) -> Result<usize, InitError> {
-        cfg.validate()?;
-        let (digest, proto) = model::digest_and_decode(bytes, cfg.expected_sha256)?;
-        Engine::arena_bytes_needed_valid(digest, proto, cfg)
-    }
-
-    /// [`Engine::arena_bytes_needed`] for the file at `path`; the configuration is checked
-    /// before the file is read, as by [`Engine::from_path`].
-    pub fn arena_bytes_needed_at(
-        path: impl AsRef<Path>,
-        cfg: EngineConfig,
-    ) -> Result<usize, InitError> {
-        cfg.validate()?;
-        let (digest, proto) = read_and_decode(path.as_ref(), cfg.expected_sha256)?;
-        Engine::arena_bytes_needed_valid(digest, proto, cfg)
-    }
-
-    fn arena_bytes_needed_valid(
-        digest: [u8; 32],
-        proto: model::ModelProto,
-        cfg: EngineConfig,
-    ) -> Result<usize, InitError> {
-        let loaded = model::load(proto, &cfg.projection)?;
-        budget::needed(&loaded, digest, cfg)
     }
 
     /// Forgets the sequence: zero LSTM state, empty projector ring, W reset. The next scan
@@ -404,31 +203,9 @@ impl Engine {
             return Ok(self.reset_frame(t_ns, health, times));
         }
 
-        let align = self.align_pair()?;
-        times.align_ns = clock.lap();
-        let (raw, state, scale) = self.run_pair(align)?;
-        times.inference_ns = clock.lap();
-
-        let raw_pose = RawPose::from_eq3(&raw);
-        let rule = self.info.translation_scale;
-        let network = stages::to_model_pose(&raw_pose, rule, scale)?;
-        times.so3_ns = clock.lap();
-
+        let (raw, raw_pose, state, network) = self.infer_pair(&mut clock, &mut times)?;
         let e = cfg.extrinsic.as_ref();
-        let input = stages::model_frame_points(e.is_some(), points, &self.rotated)?;
-        let model_prior = prior.map(|p| stages::rotation_to_model_frame(p, e));
-        let organized = self.projector.organized().filter(|_| shared);
-        let refinement = stages::refine(
-            &mut self.refiner,
-            input,
-            organized,
-            &network,
-            model_prior.as_ref(),
-        );
-        let (refined, prior_overruled) = match refinement {
-            Some((r, overruled)) => (Some(r), overruled),
-            None => (None, false),
-        };
+        let (refined, prior_overruled) = self.refine_pair(points, &network, prior, shared)?;
         times.refine_ns = clock.lap();
 
         health.record_rotation_block(raw_pose.orthonormality_residual());
@@ -458,6 +235,34 @@ impl Engine {
             model_relative: Some(model_relative),
         };
         Ok((estimate, commit))
+    }
+
+    /// Stage 6 on the scan `points` (the input's sensor frame; the extrinsic's output is
+    /// in `rotated`) seeded by the `network` pose and the caller's rotation `prior`: the
+    /// refinement, if it ran, and whether the network's seed overruled the prior
+    /// ([`stages::refine`]). `shared`: the refiner copies the `rse` images' organized scan.
+    fn refine_pair(
+        &mut self,
+        points: &[[f32; 3]],
+        network: &RelativePose,
+        prior: Option<&Rotation3<f32>>,
+        shared: bool,
+    ) -> Result<(Option<Refined>, bool), Error> {
+        let e = self.cfg.extrinsic.as_ref();
+        let input = stages::model_frame_points(e.is_some(), points, &self.rotated)?;
+        let model_prior = prior.map(|p| stages::rotation_to_model_frame(p, e));
+        let organized = self.projector.organized().filter(|_| shared);
+        let refinement = stages::refine(
+            &mut self.refiner,
+            input,
+            organized,
+            network,
+            model_prior.as_ref(),
+        );
+        Ok(match refinement {
+            Some((r, overruled)) => (Some(r), overruled),
+            None => (None, false),
+        })
     }
 
     /// The estimate and commit of a reset frame: the identity, W unchanged, no new state.

@@ -7,7 +7,9 @@ use std::vec::Vec;
 
 use tract_onnx::prelude::*;
 
-use super::Engine;
+use super::stages::{self, Clock};
+use super::{Engine, StageTimes};
+use crate::pose::{RawPose, RelativePose};
 use crate::align::FEATURES as ALIGN_FEATURES;
 use crate::error::Error;
 
@@ -45,6 +47,25 @@ pub(super) fn clear_state(state: &mut Option<State>) {
 }
 
 impl Engine {
+    /// Stages 4 and 5 on the pair: the alignment features, the network, and its pose in the
+    /// model's frame; the raw 12, their rotation block, the next LSTM state and that pose.
+    pub(super) fn infer_pair(
+        &mut self,
+        clock: &mut Clock,
+        times: &mut StageTimes,
+    ) -> Result<([f32; 12], RawPose, Option<State>, RelativePose), Error> {
+        let align = self.align_pair()?;
+        times.align_ns = clock.lap();
+        let (raw, state, scale) = self.run_pair(align)?;
+        times.inference_ns = clock.lap();
+
+        let raw_pose = RawPose::from_eq3(&raw);
+        let rule = self.info.translation_scale;
+        let network = stages::to_model_pose(&raw_pose, rule, scale)?;
+        times.so3_ns = clock.lap();
+        Ok((raw, raw_pose, state, network))
+    }
+
     /// Stage 4a, the alignment features of the served pair (`None` for a model without the
     /// `align` input). No allocation: the aligner's storage is the engine's.
     pub(super) fn align_pair(&mut self) -> Result<Option<[f32; ALIGN_FEATURES]>, Error> {

@@ -196,25 +196,7 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Projector<B> {
         let points = points.get(..cfg.max_points).unwrap_or(points);
 
         let previous = self.next_older;
-        let measured = match cfg.normalization {
-            Normalization::Metric => 1.0,
-            Normalization::RangeScaled { .. } => {
-                median_range(points, &mut self.samples).inspect_err(|e| {
-                    if *e == Error::NoValidPoints {
-                        // Every point considered was non-finite.
-                        self.last_stats.non_finite = counted.input - counted.over_capacity;
-                    }
-                })?
-            }
-        };
-        let own_scale = match (cfg.normalization, previous) {
-            (Normalization::RangeScaled { hysteresis }, Some(p))
-                if (measured - p.scale).abs() <= hysteresis * p.scale =>
-            {
-                p.scale
-            }
-            _ => measured,
-        };
+        let (measured, own_scale) = self.scan_scale(points, counted, previous)?;
         let pair_scale = previous.map_or(own_scale, |p| p.scale);
 
         let [first_free, second_free] = free_slots(cfg.ring_slots(), previous.map(|p| p.index));
@@ -268,6 +250,40 @@ impl<B: AsRef<[f32]> + AsMut<[f32]>> Projector<B> {
             reprojected,
             pair_ready: previous.is_some(),
         })
+    }
+
+    /// The scan's measured range scale (`s` of [`Normalization::RangeScaled`]; 1 for metric
+    /// images) and its own scale:
+    /// the older frame's where the measured one is within the hysteresis of it, else the
+    /// measured one. A scan with no finite point is `NoValidPoints`, every point counted
+    /// non-finite.
+    fn scan_scale(
+        &mut self,
+        points: &[[f32; 3]],
+        counted: FrameStats,
+        previous: Option<Slot>,
+    ) -> Result<(f32, f32), Error> {
+        let normalization = self.cfg.normalization;
+        let measured = match normalization {
+            Normalization::Metric => 1.0,
+            Normalization::RangeScaled { .. } => {
+                median_range(points, &mut self.samples).inspect_err(|e| {
+                    if *e == Error::NoValidPoints {
+                        // Every point considered was non-finite.
+                        self.last_stats.non_finite = counted.input - counted.over_capacity;
+                    }
+                })?
+            }
+        };
+        let own_scale = match (normalization, previous) {
+            (Normalization::RangeScaled { hysteresis }, Some(p))
+                if (measured - p.scale).abs() <= hysteresis * p.scale =>
+            {
+                p.scale
+            }
+            _ => measured,
+        };
+        Ok((measured, own_scale))
     }
 
     /// The frame image of `points` at `scale` into slot `index`: the depth projection, or

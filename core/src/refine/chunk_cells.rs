@@ -127,11 +127,25 @@ pub(super) fn spinning(
         };
         (*row, *col) = (ring.k, col_k);
     }
+    let elevations = (first_elevation_deg, elevation_step_deg);
+    settle(points, &state, (rows, cols), elevations, out);
+}
+
+/// The fast path's decisions `state` applied to `out`: a decided cell stays, a point off
+/// the grid gets [`NO_CELL`], an undecided one its [`exact`] cell.
+#[inline(always)]
+fn settle(
+    points: &[[f32; 3]; CHUNK],
+    state: &[u32; CHUNK],
+    (rows, cols): (usize, usize),
+    (first_elevation_deg, elevation_step_deg): (f32, f32),
+    out: &mut Cells,
+) {
     for (((row, col), s), &p) in out
         .row
         .iter_mut()
         .zip(out.col.iter_mut())
-        .zip(&state)
+        .zip(state)
         .zip(points)
     {
         match *s {

@@ -295,11 +295,56 @@ pub fn build(
     let (xyz, normals) = grid.split_at_mut(grid.len().min(3 * cells));
     let (xs, rest) = xyz.split_at_mut(xyz.len().min(cells));
     let (ys, zs) = rest.split_at_mut(rest.len().min(cells));
+    let filled = bin_points(sensor, points, [&mut *xs, &mut *ys, &mut *zs], sweep);
+    let planes: [&[f32]; 3] = [xs, ys, zs];
+    let (nx, rest) = normals.split_at_mut(normals.len().min(cells));
+    let (ny, nz) = rest.split_at_mut(rest.len().min(cells));
+    let wraps = sensor.wraps();
+    // One row of the three coordinate planes; an empty slice above the first row and below
+    // the last, so that those neighbours read as missing.
+    let row_of = |r: usize| -> [&[f32]; 3] {
+        planes.map(|p| p.get(r * cols..(r + 1) * cols).unwrap_or(&[]))
+    };
+    for r in 0..rows {
+        let (mid, up, down) = (
+            row_of(r),
+            r.checked_sub(1).map_or([&[][..]; 3], row_of),
+            row_of(r + 1),
+        );
+        let base = r * cols;
+        let mut out =
+            [&mut *nx, &mut *ny, &mut *nz].map(|p| p.get_mut(base..base + cols).unwrap_or(&mut []));
+        // The interior columns in vectorized passes; the edge columns here. A neighbouring
+        // row exists unless it is empty (above the first row, below the last).
+        super::row_normals::interior(
+            &mid,
+            (up[0].len() == cols).then_some(&up),
+            (down[0].len() == cols).then_some(&down),
+            &mut out,
+        );
+        edge_normals([&mid, &up, &down], wraps, &mut out);
+    }
+    filled
+}
+
+/// The points into the coordinate planes `xyz` (`rows · cols` floats each) of `sensor`'s
+/// grid, each cell keeping its nearest return, deskewed first with `sweep`. Returns the
+/// filled cells.
+///
+/// A chunk of points at a time: their cells in vectorized loops, then the writes point by
+/// point, in the points' order (the nearest return per cell, the first of equals). A point
+/// that is not finite is never written (a cell formula may place one: z = ∞ on the
+/// boresight).
+#[inline(always)]
+fn bin_points(
+    sensor: &SensorGrid,
+    points: &[[f32; 3]],
+    xyz: [&mut [f32]; 3],
+    sweep: Option<&super::deskew::SweepMotion>,
+) -> usize {
+    let cols = sensor.dims().1;
+    let [xs, ys, zs] = xyz;
     let mut filled = 0;
-    // A chunk of points at a time: their cells in vectorized loops, then the writes point
-    // by point, in the points' order (the nearest return per cell, the first of equals). A
-    // point that is not finite is never written (a cell formula may place one: z = ∞ on
-    // the boresight).
     let mut lanes = chunk_cells::Cells::new();
     let mut bin = |chunk: &[[f32; 3]; chunk_cells::CHUNK], len: usize| {
         sensor.cells_of_chunk(chunk, &mut lanes);
@@ -332,62 +377,42 @@ pub fn build(
             }
         }
     }
-    let planes: [&[f32]; 3] = [xs, ys, zs];
-    let (nx, rest) = normals.split_at_mut(normals.len().min(cells));
-    let (ny, nz) = rest.split_at_mut(rest.len().min(cells));
-    let wraps = sensor.wraps();
-    // One row of the three coordinate planes; an empty slice above the first row and below
-    // the last, so that those neighbours read as missing.
-    let row_of = |r: usize| -> [&[f32]; 3] {
-        planes.map(|p| p.get(r * cols..(r + 1) * cols).unwrap_or(&[]))
-    };
-    for r in 0..rows {
-        let (mid, up, down) = (
-            row_of(r),
-            r.checked_sub(1).map_or([&[][..]; 3], row_of),
-            row_of(r + 1),
+    filled
+}
+
+/// The normals of a row's edge columns 0 and cols − 1 (every column of a grid too narrow
+/// for an interior) into `out`: `rows` are the row, the row above and the row below (empty
+/// where there is none). Past either end the neighbour is missing (an index beyond the
+/// row), except on a spinning sensor (`wraps`), whose columns wrap around.
+#[inline(always)]
+fn edge_normals(rows: [&[&[f32]; 3]; 3], wraps: bool, out: &mut [&mut [f32]; 3]) {
+    let [mid, up, down] = rows;
+    let cols = mid[0].len();
+    let edge_step = if cols < 3 { 1 } else { cols - 1 };
+    for c in (0..cols).step_by(edge_step) {
+        let centre = read(mid, c);
+        if centre[0].is_nan() {
+            continue;
+        }
+        let (left, right) = match (wraps, c.checked_sub(1)) {
+            (true, Some(l)) if c + 1 == cols => (l, 0),
+            (_, Some(l)) => (l, c + 1),
+            (true, None) => (cols - 1, c + 1),
+            (false, None) => (usize::MAX, c + 1),
+        };
+        let n = normal(
+            centre,
+            read(mid, left),
+            read(mid, right),
+            read(up, c),
+            read(down, c),
         );
-        let base = r * cols;
-        let mut out =
-            [&mut *nx, &mut *ny, &mut *nz].map(|p| p.get_mut(base..base + cols).unwrap_or(&mut []));
-        // The interior columns in vectorized passes; the edge columns here. A neighbouring
-        // row exists unless it is empty (above the first row, below the last).
-        super::row_normals::interior(
-            &mid,
-            (up[0].len() == cols).then_some(&up),
-            (down[0].len() == cols).then_some(&down),
-            &mut out,
-        );
-        // Columns 0 and cols − 1; every column of a grid too narrow for an interior.
-        let edge_step = if cols < 3 { 1 } else { cols - 1 };
-        for c in (0..cols).step_by(edge_step) {
-            let centre = read(&mid, c);
-            if centre[0].is_nan() {
-                continue;
-            }
-            // Past either end the neighbour is missing (an index beyond the row), except
-            // on a spinning sensor, whose columns wrap around.
-            let (left, right) = match (wraps, c.checked_sub(1)) {
-                (true, Some(l)) if c + 1 == cols => (l, 0),
-                (_, Some(l)) => (l, c + 1),
-                (true, None) => (cols - 1, c + 1),
-                (false, None) => (usize::MAX, c + 1),
-            };
-            let n = normal(
-                centre,
-                read(&mid, left),
-                read(&mid, right),
-                read(&up, c),
-                read(&down, c),
-            );
-            for (o, v) in out.iter_mut().zip(n) {
-                if let Some(o) = o.get_mut(c) {
-                    *o = v;
-                }
+        for (o, v) in out.iter_mut().zip(n) {
+            if let Some(o) = o.get_mut(c) {
+                *o = v;
             }
         }
     }
-    filled
 }
 
 /// What [`build_counted`] did with the points.

@@ -433,32 +433,7 @@ pub fn plane_normal(points: &[f32], count: usize) -> Option<[f32; 3]> {
         return None;
     }
     let pts = points.get(..count * POINT_FLOATS)?;
-    let inv = 1.0 / count as f32;
-    let mut mean = [0.0f32; 3];
-    for p in pts.chunks_exact(POINT_FLOATS) {
-        for (m, v) in mean.iter_mut().zip(p) {
-            *m += v * inv;
-        }
-    }
-    // The covariance's upper triangle: xx, xy, xz, yy, yz, zz.
-    let mut c = [0.0f32; 6];
-    for p in pts.chunks_exact(POINT_FLOATS) {
-        let mut d = [f32::NAN; 3];
-        for ((d, v), m) in d.iter_mut().zip(p).zip(mean) {
-            *d = v - m;
-        }
-        let terms = [
-            d[0] * d[0],
-            d[0] * d[1],
-            d[0] * d[2],
-            d[1] * d[1],
-            d[1] * d[2],
-            d[2] * d[2],
-        ];
-        for (ci, t) in c.iter_mut().zip(terms) {
-            *ci += t * inv;
-        }
-    }
+    let c = covariance(pts, count);
     let [xx, xy, xz, yy, yz, zz] = c;
     let q = (xx + yy + zz) / 3.0;
     let off = xy * xy + xz * xz + yz * yz;
@@ -509,6 +484,37 @@ pub fn plane_normal(points: &[f32], count: usize) -> Option<[f32; 3]> {
     );
     let len = sqrtf(norm2(&best));
     (len > 0.0 && len.is_finite()).then(|| best.map(|v| v / len))
+}
+
+/// The covariance of the `count` points in `pts` (x, y, z each), its upper triangle: xx,
+/// xy, xz, yy, yz, zz.
+fn covariance(pts: &[f32], count: usize) -> [f32; 6] {
+    let inv = 1.0 / count as f32;
+    let mut mean = [0.0f32; 3];
+    for p in pts.chunks_exact(POINT_FLOATS) {
+        for (m, v) in mean.iter_mut().zip(p) {
+            *m += v * inv;
+        }
+    }
+    let mut c = [0.0f32; 6];
+    for p in pts.chunks_exact(POINT_FLOATS) {
+        let mut d = [f32::NAN; 3];
+        for ((d, v), m) in d.iter_mut().zip(p).zip(mean) {
+            *d = v - m;
+        }
+        let terms = [
+            d[0] * d[0],
+            d[0] * d[1],
+            d[0] * d[2],
+            d[1] * d[1],
+            d[1] * d[2],
+            d[2] * d[2],
+        ];
+        for (ci, t) in c.iter_mut().zip(terms) {
+            *ci += t * inv;
+        }
+    }
+    c
 }
 
 #[cfg(test)]

@@ -21,7 +21,10 @@
 //!   the seed, the network's pose, stands (the VLP-16 profile; issue #19).
 //! * What the newer scan registers against is the older scan, the local map of earlier scans
 //!   ([`local_map`], [`scan_to_map`]) or both ([`RefineConfig::back_end`]); every profile
-//!   uses the older scan (the map's measurements are in models/MODEL_CARD.md).
+//!   uses the older scan by default, and each user-facing configuration selects the others
+//!   (the C configuration's `refine_back_end`, the CLI's and the verification's
+//!   `--refine-back-end`, Python's `back_end`). The map's measurements are in
+//!   models/train/results/drone-remapping-and-local-map.md.
 //!
 //! A refinement that cannot be trusted is not applied: the result says why and the network's
 //! pose stands ([`Refined::applied`]).
@@ -74,9 +77,35 @@ pub enum BackEnd {
 }
 
 impl BackEnd {
+    /// Every back end, in the order of their names.
+    pub const ALL: [BackEnd; 3] = [BackEnd::FrameToFrame, BackEnd::LocalMap, BackEnd::Both];
+
+    /// The name the CLI, the verification campaigns and Python use: `pair`, `map`, `both`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            BackEnd::FrameToFrame => "pair",
+            BackEnd::LocalMap => "map",
+            BackEnd::Both => "both",
+        }
+    }
+
+    /// The back end of [`BackEnd::name`] `name`.
+    pub fn from_name(name: &str) -> Option<BackEnd> {
+        BackEnd::ALL.into_iter().find(|b| b.name() == name)
+    }
+
     /// Whether the local map is kept and registered against.
     pub fn uses_map(self) -> bool {
         matches!(self, BackEnd::LocalMap | BackEnd::Both)
+    }
+}
+
+/// [`BackEnd::from_name`], for command-line parsers.
+impl core::str::FromStr for BackEnd {
+    type Err = &'static str;
+
+    fn from_str(s: &str) -> Result<BackEnd, Self::Err> {
+        BackEnd::from_name(s).ok_or("not a back end: pair, map or both")
     }
 }
 

@@ -124,32 +124,7 @@ pub(super) fn interior<'a>(
         tangent(&centre, above.as_ref(), below.as_ref(), &mut tv, &mut has_v);
         let mut filled = [false; CHUNK];
         mark_present(centre[0], &mut filled);
-        // The cross product, its squared length and the plane test (`grid::normal`).
-        let (mut cr, mut len2, mut ok) = ([[0.0f32; CHUNK]; 3], [0.0f32; CHUNK], [false; CHUNK]);
-        for j in 0..CHUNK {
-            let at = |t: &[[f32; CHUNK]; 3]| t.each_ref().map(|p| p.get(j).copied().unwrap_or(0.0));
-            let (a, b) = (at(&tu), at(&tv));
-            let c = [
-                a[1] * b[2] - a[2] * b[1],
-                a[2] * b[0] - a[0] * b[2],
-                a[0] * b[1] - a[1] * b[0],
-            ];
-            let l2 = c[0] * c[0] + c[1] * c[1] + c[2] * c[2];
-            let scale2 = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
-                * (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]);
-            let flag = |f: &[bool; CHUNK]| f.get(j).copied().unwrap_or(false);
-            let good =
-                flag(&has_u) & flag(&has_v) & flag(&filled) & (l2 > 1e-6 * scale2) & l2.is_finite();
-            for (p, v) in cr.iter_mut().zip(c) {
-                if let Some(p) = p.get_mut(j) {
-                    *p = v;
-                }
-            }
-            if let (Some(l), Some(o)) = (len2.get_mut(j), ok.get_mut(j)) {
-                (*l, *o) = (l2, good);
-            }
-        }
-        // To unit length, one by one.
+        let (cr, len2, ok) = crossed(&tu, &tv, [&has_u, &has_v, &filled]);
         let [ox, oy, oz] = out;
         let (Some(ox), Some(oy), Some(oz)) = (
             ox.get_mut(start + 1..start + 1 + len),
@@ -158,22 +133,71 @@ pub(super) fn interior<'a>(
         ) else {
             return;
         };
-        let [cx, cy, cz] = &cr;
-        let cells = ox
-            .iter_mut()
-            .zip(oy.iter_mut())
-            .zip(oz.iter_mut())
-            .zip(cx.iter().zip(cy).zip(cz))
-            .zip(len2.iter().zip(&ok));
-        for ((((ox, oy), oz), ((&x, &y), &z)), (&l2, &good)) in cells {
-            if good {
-                let inv = 1.0 / sqrtf(l2);
-                (*ox, *oy, *oz) = (x * inv, y * inv, z * inv);
-            } else {
-                (*ox, *oy, *oz) = (f32::NAN, f32::NAN, f32::NAN);
+        to_unit_length(&cr, &len2, &ok, [ox, oy, oz]);
+        start += len;
+    }
+}
+
+/// The cross products `tu × tv` of a chunk, their squared lengths, and the plane test of
+/// `grid::normal`: both tangents present (`flags[0]`, `flags[1]`), the cell filled
+/// (`flags[2]`), and a cross product long enough against the tangents and finite.
+#[inline(always)]
+fn crossed(
+    tu: &[[f32; CHUNK]; 3],
+    tv: &[[f32; CHUNK]; 3],
+    flags: [&[bool; CHUNK]; 3],
+) -> ([[f32; CHUNK]; 3], [f32; CHUNK], [bool; CHUNK]) {
+    let [has_u, has_v, filled] = flags;
+    let (mut cr, mut len2, mut ok) = ([[0.0f32; CHUNK]; 3], [0.0f32; CHUNK], [false; CHUNK]);
+    for j in 0..CHUNK {
+        let at = |t: &[[f32; CHUNK]; 3]| t.each_ref().map(|p| p.get(j).copied().unwrap_or(0.0));
+        let (a, b) = (at(tu), at(tv));
+        let c = [
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+        ];
+        let l2 = c[0] * c[0] + c[1] * c[1] + c[2] * c[2];
+        let scale2 =
+            (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]) * (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]);
+        let flag = |f: &[bool; CHUNK]| f.get(j).copied().unwrap_or(false);
+        let good = flag(has_u) & flag(has_v) & flag(filled) & (l2 > 1e-6 * scale2) & l2.is_finite();
+        for (p, v) in cr.iter_mut().zip(c) {
+            if let Some(p) = p.get_mut(j) {
+                *p = v;
             }
         }
-        start += len;
+        if let (Some(l), Some(o)) = (len2.get_mut(j), ok.get_mut(j)) {
+            (*l, *o) = (l2, good);
+        }
+    }
+    (cr, len2, ok)
+}
+
+/// The cross products `cr` (squared lengths `len2`) to unit length into the chunk's three
+/// normal planes `out`, one by one; NaN where the plane test `ok` failed.
+#[inline(always)]
+fn to_unit_length(
+    cr: &[[f32; CHUNK]; 3],
+    len2: &[f32; CHUNK],
+    ok: &[bool; CHUNK],
+    out: [&mut [f32]; 3],
+) {
+    let [ox, oy, oz] = out;
+    let [cx, cy, cz] = cr;
+    let cells = ox
+        .iter_mut()
+        .zip(oy.iter_mut())
+        .zip(oz.iter_mut())
+        .zip(cx.iter().zip(cy).zip(cz))
+        .zip(len2.iter().zip(ok));
+    for ((((ox, oy), oz), ((&x, &y), &z)), (&l2, &good)) in cells {
+        if good {
+            let inv = 1.0 / sqrtf(l2);
+            (*ox, *oy, *oz) = (x * inv, y * inv, z * inv);
+        } else {
+            (*ox, *oy, *oz) = (f32::NAN, f32::NAN, f32::NAN);
+        }
     }
 }
 

@@ -48,7 +48,7 @@ pub struct RefineArgs {
     #[arg(long)]
     refine_remap: Option<f32>,
     /// What the newer scan registers against: `pair`, `map` or `both` (issue #19).
-    #[arg(long, value_parser = parse_back_end)]
+    #[arg(long)]
     refine_back_end: Option<BackEnd>,
     /// The local map's voxel side, metres.
     #[arg(long)]
@@ -71,16 +71,6 @@ pub struct RefineArgs {
     /// Every n-th grid cell is added to the local map.
     #[arg(long)]
     map_insert_stride: Option<u16>,
-}
-
-/// `pair`, `map` or `both`.
-fn parse_back_end(s: &str) -> Result<BackEnd, String> {
-    match s {
-        "pair" => Ok(BackEnd::FrameToFrame),
-        "map" => Ok(BackEnd::LocalMap),
-        "both" => Ok(BackEnd::Both),
-        other => Err(format!("{other} is not pair, map or both")),
-    }
 }
 
 impl RefineArgs {
