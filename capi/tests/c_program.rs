@@ -157,11 +157,15 @@ fn write_fixture(dir: &Path) {
     // Each setting reaches the engine: no two of them give the same poses.
     for (i, (a, _, a_text)) in engines.iter().enumerate() {
         for (b, _, b_text) in &engines[i + 1..] {
-            assert_ne!(a_text, b_text, "the {a} and {b} settings gave the same estimates");
+            assert_ne!(
+                a_text, b_text,
+                "the {a} and {b} settings gave the same estimates"
+            );
         }
     }
     for (name, _, text) in engines.iter().skip(1) {
-        std::fs::write(dir.join(format!("drone/{name}_expected.txt")), text).expect("drone expected");
+        std::fs::write(dir.join(format!("drone/{name}_expected.txt")), text)
+            .expect("drone expected");
     }
     std::fs::write(
         dir.join("corrupt.onnx"),
@@ -238,10 +242,7 @@ fn c_program_matches_the_rust_engine_and_refuses_bad_input() {
     );
 
     // The refinement's back ends and deskew through the C configuration (natively only).
-    let (ok, text) = run(Command::new(&exe)
-        .arg("--back-ends")
-        .arg(&drone)
-        .arg(&dir));
+    let (ok, text) = run(Command::new(&exe).arg("--back-ends").arg(&drone).arg(&dir));
     println!("{text}");
     assert!(
         ok && text.contains("back ends: map, both and deskew match the Rust engine"),

@@ -6,7 +6,6 @@ use lidarpose_core::{Normalization, ProjectionConfig};
 use lidarpose_std::sim::Scenario;
 use std::path::PathBuf;
 
-
 /// A shipped model file (a name under models/), from the build's source tree, or
 /// `models/` under the working directory.
 pub fn shipped_model(name: &str) -> PathBuf {

@@ -1,12 +1,12 @@
 //! `lidarpose dataset`: the training dataset, split by terrain seed, in parallel.
 
 use crate::common::{check_room, ProjectionArgs};
-use lidarpose_verify::progress::bar;
 use clap::Args;
 use lidarpose_core::ProjectionConfig;
 use lidarpose_std::sim::dataset::{self, DatasetConfig};
 use lidarpose_std::sim::sequence::SequenceOutputs;
 use lidarpose_std::sim::Scenario;
+use lidarpose_verify::progress::bar;
 use std::path::PathBuf;
 
 /// Options of `lidarpose dataset`.

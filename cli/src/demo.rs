@@ -6,7 +6,6 @@
 //! truth (plan view and altitude above the landing site).
 
 use crate::common::shipped_model;
-use lidarpose_verify::progress::bar;
 use clap::Args;
 use lidarpose_core::profile::Sensor;
 use lidarpose_core::Engine;
@@ -17,6 +16,7 @@ use lidarpose_std::stats::percentile;
 use lidarpose_verify::accuracy::{accuracy, Accuracy, PoseTrack};
 use lidarpose_verify::health::HealthCounts;
 use lidarpose_verify::plot::trajectory_png;
+use lidarpose_verify::progress::bar;
 use lidarpose_verify::run::site_frame;
 use std::path::{Path, PathBuf};
 use std::time::Instant;

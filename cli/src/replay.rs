@@ -16,7 +16,6 @@
 //! replay: the outputs hold every scan before it and the command fails (exit status 1).
 
 use crate::common::shipped_model;
-use lidarpose_verify::progress::bar;
 use clap::{Args, ValueEnum};
 use lidarpose_core::profile::Sensor;
 use lidarpose_core::refine::{BackEnd, RefineConfig};
@@ -26,6 +25,7 @@ use lidarpose_std::io::{read_tum, TumWriter};
 use lidarpose_std::replay::{run, Estimator, OnBadInput, Progress, Recorder, ReplayStats, Source};
 use lidarpose_verify::accuracy::{accuracy, associate, PoseTrack};
 use lidarpose_verify::health::HealthCounts;
+use lidarpose_verify::progress::bar;
 use nalgebra::Isometry3;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};

@@ -2,12 +2,12 @@
 //! optionally the training tensors and pictures).
 
 use crate::common::{check_room, ProjectionArgs};
-use lidarpose_verify::progress::bar;
 use clap::Args;
 use lidarpose_std::sim::scenario::{default_sensor, flight, terrain_in};
 use lidarpose_std::sim::sequence::{run_sequence, SequenceOutputs};
 use lidarpose_std::sim::terrain::{load_heightmap, HeightmapScale};
 use lidarpose_std::sim::{Scenario, Surface, Terrain};
+use lidarpose_verify::progress::bar;
 use std::path::PathBuf;
 
 /// Options of `lidarpose simulate`.

@@ -600,7 +600,9 @@ unsafe fn read_prior(rotation_prior: *const f32) -> Result<Option<Rotation3<f32>
     rotation(&m).map(Some).ok_or_else(|| {
         refuse(
             Error::InvalidConfig,
-            format_args!("push_scan: rotation_prior is not a rotation (finite, orthonormal to 1e-4, det +1)"),
+            format_args!(
+                "push_scan: rotation_prior is not a rotation (finite, orthonormal to 1e-4, det +1)"
+            ),
         )
     })
 }

@@ -136,7 +136,7 @@ fn malformed_lines_are_rejected_with_line_numbers() {
 /// Checks a real ground-truth file: count, first and last stamps, the first pose, and that
 /// stamps never decrease, with `repeats` stamps equal to the one before.
 fn check_real(path: &Path, count: usize, first: [f64; 8], last_t: f64, repeats: usize) {
-    let traj = read_tum(&path).unwrap();
+    let traj = read_tum(path).unwrap();
     assert_eq!(traj.len(), count);
     let (t0, p0) = &traj[0];
     assert_eq!(*t0, first[0]);

@@ -95,19 +95,28 @@ fn every_back_end_and_deskew_run_through_the_engine() {
             .zip(&pair)
             .filter(|(a, b)| a.relative != b.relative)
             .count();
-        assert!(differ >= FRAMES - 2, "{name}: only {differ} estimates differ from the pair's");
+        assert!(
+            differ >= FRAMES - 2,
+            "{name}: only {differ} estimates differ from the pair's"
+        );
         // A reset forgets the map and the sweep: the same run gives the same bits.
         e.reset();
         let again = run(&mut e, &frames, None);
         assert!(
-            again.iter().zip(&got).all(|(a, b)| a.relative == b.relative && a.pose == b.pose),
+            again
+                .iter()
+                .zip(&got)
+                .all(|(a, b)| a.relative == b.relative && a.pose == b.pose),
             "{name}: the run after a reset differs"
         );
         // A refused scan commits nothing, to the map neither.
         let mut refusing = engine(back_end, deskew);
         let with_refusal = run(&mut refusing, &frames, Some(FRAMES / 2));
         assert!(
-            with_refusal.iter().zip(&got).all(|(a, b)| a.relative == b.relative && a.pose == b.pose),
+            with_refusal
+                .iter()
+                .zip(&got)
+                .all(|(a, b)| a.relative == b.relative && a.pose == b.pose),
             "{name}: a refused scan changed the estimates after it"
         );
     }

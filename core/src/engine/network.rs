@@ -9,9 +9,9 @@ use tract_onnx::prelude::*;
 
 use super::stages::{self, Clock};
 use super::{Engine, StageTimes};
-use crate::pose::{RawPose, RelativePose};
 use crate::align::FEATURES as ALIGN_FEATURES;
 use crate::error::Error;
+use crate::pose::{RawPose, RelativePose};
 
 /// The LSTM state `(h, c)`.
 pub(super) type State = (Tensor, Tensor);

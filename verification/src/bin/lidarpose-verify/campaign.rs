@@ -1,10 +1,10 @@
 //! `lidarpose-verify campaign`: a Monte Carlo of descents on terrains no dataset used.
 
 use crate::args::RefineArgs;
-use lidarpose_verify::progress::bar as progress_bar;
 use crate::{setup, Failure};
 use clap::Args;
 use lidarpose_std::sim::Scenario;
+use lidarpose_verify::progress::bar as progress_bar;
 use lidarpose_verify::report;
 use lidarpose_verify::run::rse_rows;
 use std::path::{Path, PathBuf};

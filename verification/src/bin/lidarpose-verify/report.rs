@@ -1,12 +1,12 @@
 //! `lidarpose-verify report`: the paper's Tables 5–7 on a split, Markdown, JSON and PNG.
 
 use crate::args::{RefineArgs, SplitArg};
-use lidarpose_verify::progress::bar as progress_bar;
 use crate::{setup, write_json, Failure};
 use clap::Args;
 use lidarpose_std::sim::dataset::Split;
 use lidarpose_std::sim::scenario::SCENARIOS;
 use lidarpose_std::sim::Scenario;
+use lidarpose_verify::progress::bar as progress_bar;
 use lidarpose_verify::report;
 use lidarpose_verify::run::{rse_rows, split_descents};
 use std::path::{Path, PathBuf};
