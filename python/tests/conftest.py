@@ -1,25 +1,25 @@
-"""Shared fixtures: one simulated lunar sequence (KITTI folder, TUM truth, MCAP) per session."""
+"""Shared fixtures: one simulated lunar sequence (KITTI folder, TUM truth, MCAP) and one short
+drone sequence (KITTI folder, TUM truth) per session."""
 
 import pytest
 
 import lidarpose
 
 
+def _simulated(tmp_path_factory, scenario, mcap, min_frames):
+    out = tmp_path_factory.mktemp("sim") / scenario
+    summary = lidarpose.simulate(
+        scenario=scenario, terrain_seed=5, seed=5, out=str(out), mcap=mcap
+    )
+    assert summary["frames"] > min_frames
+    return out
+
+
 @pytest.fixture(scope="session")
 def lunar_seq(tmp_path_factory):
-    out = tmp_path_factory.mktemp("sim") / "lunar"
-    summary = lidarpose.simulate(
-        scenario="lunar-descent", terrain_seed=5, seed=5, out=str(out), mcap=True
-    )
-    assert summary["frames"] > 50
-    return out
+    return _simulated(tmp_path_factory, "lunar-descent", mcap=True, min_frames=50)
 
 
 @pytest.fixture(scope="session")
 def drone_seq(tmp_path_factory):
-    out = tmp_path_factory.mktemp("sim") / "drone"
-    summary = lidarpose.simulate(
-        scenario="drone-mockup", terrain_seed=5, seed=5, out=str(out), mcap=False
-    )
-    assert summary["frames"] > 20
-    return out
+    return _simulated(tmp_path_factory, "drone-mockup", mcap=False, min_frames=20)
