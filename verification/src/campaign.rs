@@ -4,6 +4,7 @@
 //! seed `K` flies terrain [`CAMPAIGN_TERRAIN_BASE`]` + K + i`), so a campaign can be split into
 //! shards (`--seed`, `--runs`) over many machines and the shards' JSON concatenated.
 
+use crate::calibration::{Calibration, CalibrationCounts};
 use crate::metrics::Metrics;
 use crate::run::{load_rows, run_descent, DescentSpec, RowSpec, RunError};
 use lidarpose_std::sim::Scenario;
@@ -58,6 +59,8 @@ pub struct RowRecord {
     pub min_eigenvalue: Option<f32>,
     /// Median step latency over the run, ms (measured while the other runs share the cores).
     pub latency_p50_ms: f64,
+    /// The z scores of its reported sigmas (`None`: a row without health words).
+    pub calibration: Option<CalibrationCounts>,
 }
 
 /// [`RowRecord`] as JSON holds it (the label an owned string).
@@ -79,6 +82,9 @@ pub struct RowRecordJson {
     pub min_eigenvalue: Option<f32>,
     /// Median step latency over the run, ms (measured while the other runs share the cores).
     pub latency_p50_ms: f64,
+    /// The z scores of its reported sigmas (absent in records written before issue #32).
+    #[serde(default)]
+    pub calibration: Option<CalibrationCounts>,
 }
 
 impl<'de> serde::Deserialize<'de> for RowRecord {
@@ -105,6 +111,7 @@ impl TryFrom<RowRecordJson> for RowRecord {
             degenerate: j.degenerate,
             min_eigenvalue: j.min_eigenvalue,
             latency_p50_ms: j.latency_p50_ms,
+            calibration: j.calibration,
         })
     }
 }
@@ -143,7 +150,8 @@ pub fn record(run: &crate::run::DescentRun) -> RunRecord {
             .rows
             .iter()
             .zip(run.metrics())
-            .map(|(r, (label, m))| RowRecord {
+            .zip(run.calibration())
+            .map(|((r, (label, m)), calibration)| RowRecord {
                 label,
                 metrics: m,
                 refused: r.health.refused,
@@ -156,6 +164,7 @@ pub fn record(run: &crate::run::DescentRun) -> RunRecord {
                     .is_finite()
                     .then_some(r.health.min_eigenvalue),
                 latency_p50_ms: percentile(&r.latency_ms, 0.5),
+                calibration,
             })
             .collect(),
     }
@@ -338,6 +347,8 @@ pub struct RowSummary {
     pub min_eigenvalue: Option<f32>,
     /// Estimates, all runs.
     pub estimates: usize,
+    /// The calibration of its reported sigmas over all runs (`None`: no health words).
+    pub calibration: Option<Calibration>,
 }
 
 /// The summary of each row over `records`.
@@ -373,6 +384,14 @@ pub fn summarize(records: &[RunRecord], labels: &[&'static str]) -> Vec<RowSumma
                     .filter_map(|r| r.min_eigenvalue)
                     .reduce(f32::min),
                 estimates: ms.iter().map(|m| m.paper.poses).sum(),
+                calibration: rows
+                    .iter()
+                    .filter_map(|r| r.calibration)
+                    .reduce(|mut a, b| {
+                        a.merge(&b);
+                        a
+                    })
+                    .map(|c| c.summary()),
             }
         })
         .collect()

@@ -18,6 +18,7 @@
 
 pub mod accuracy;
 pub mod ape;
+pub mod calibration;
 pub mod campaign;
 pub mod golden;
 pub mod health;

@@ -246,6 +246,18 @@ pub fn markdown(reports: &[ScenarioReport], command: &str, machine: &str) -> Str
             );
         }
     }
+    let calibrated: Vec<(&str, &str, &crate::calibration::Calibration)> = reports
+        .iter()
+        .flat_map(|r| {
+            r.rows
+                .iter()
+                .filter_map(move |row| Some((r.scenario, row.label, row.calibration.as_ref()?)))
+        })
+        .collect();
+    if !calibrated.is_empty() {
+        let _ = writeln!(s, "\n## Calibration of the reported sigmas (issue #32)\n");
+        s.push_str(&crate::calibration::markdown(&calibrated));
+    }
     let _ = writeln!(s, "\n## Per descent (T_error, %)\n");
     for r in reports {
         let labels: Vec<&str> = r.rows.iter().map(|x| x.label).collect();
@@ -402,6 +414,15 @@ pub fn campaign_markdown(c: &CampaignReport) -> String {
             r.limit,
             if r.pass { "pass" } else { "FAIL" }
         );
+    }
+    let calibrated: Vec<(&str, &str, &crate::calibration::Calibration)> = c
+        .rows
+        .iter()
+        .filter_map(|row| Some((c.scenario, row.label, row.calibration.as_ref()?)))
+        .collect();
+    if !calibrated.is_empty() {
+        let _ = writeln!(s, "\n**Calibration of the reported sigmas**\n");
+        s.push_str(&crate::calibration::markdown(&calibrated));
     }
     s
 }

@@ -3,6 +3,7 @@
 //! ground truth, per-frame latency and health kept for the metrics, reports and campaigns.
 
 use crate::accuracy::PoseTrack;
+use crate::calibration::{track_counts, CalibrationCounts};
 use crate::health::HealthCounts;
 use crate::metrics::{metrics, Metrics};
 use lidarpose_core::engine::StageTimes;
@@ -309,6 +310,9 @@ pub struct RowRun {
     /// Its health words added up (refused scans for every row; the rest for the engine's
     /// rows, the geometric baseline reporting no health).
     pub health: HealthCounts,
+    /// The frame index of each pose of `est`, with its health word (`None` for the
+    /// geometric baseline), for the calibration of the reported sigmas.
+    pub frames: Vec<(usize, Option<Health>)>,
 }
 
 /// Every row over one descent, with its ground truth.
@@ -325,6 +329,20 @@ pub struct DescentRun {
 }
 
 impl DescentRun {
+    /// The calibration counts of each row's reported sigmas (`None` for a row without
+    /// health words, the geometric baseline).
+    pub fn calibration(&self) -> Vec<Option<CalibrationCounts>> {
+        self.rows
+            .iter()
+            .map(|r| {
+                r.frames
+                    .iter()
+                    .any(|(_, h)| h.is_some())
+                    .then(|| track_counts(&r.est.poses, &r.frames, &self.gt.poses))
+            })
+            .collect()
+    }
+
     /// The metrics of each row (`None` for a row with fewer than three poses).
     pub fn metrics(&self) -> Vec<(&'static str, Option<Metrics>)> {
         self.rows
@@ -358,6 +376,7 @@ pub fn run_descent(
                 latency_ms: Vec::new(),
                 stages: Vec::new(),
                 health: HealthCounts::default(),
+                frames: Vec::new(),
             }
         })
         .collect();
@@ -379,6 +398,7 @@ pub fn run_descent(
                         run.health.count(&h);
                     }
                     run.est.push(frame.stamp, pose);
+                    run.frames.push((frame.index, health));
                 }
                 Err(_) => run.health.refuse(),
             }

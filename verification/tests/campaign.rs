@@ -44,6 +44,7 @@ fn records(lstm: &[f64], cnn: &[f64]) -> Vec<RunRecord> {
                     degenerate: 0,
                     min_eigenvalue: None,
                     latency_p50_ms: 3.0,
+                    calibration: None,
                 },
                 RowRecord {
                     label: "CNN-LSTM",
@@ -54,6 +55,7 @@ fn records(lstm: &[f64], cnn: &[f64]) -> Vec<RunRecord> {
                     degenerate: 0,
                     min_eigenvalue: None,
                     latency_p50_ms: 3.5,
+                    calibration: None,
                 },
             ],
         })
