@@ -160,15 +160,16 @@ pub struct Calibration {
     pub nees_within_95: f64,
 }
 
-/// The calibration counts of one estimator's track `est` (with the health word of each pose,
+/// The scored frames of one estimator's track `est` (with the health word of each pose,
 /// `None` where it has none) against ground truth `gt`: each pose is matched to the truth
-/// at its frame index, and scored against the pose before it when that is the previous frame.
-pub fn track_counts(
+/// at its frame index, and compared with the pose before it when that is the previous frame.
+/// Returns each such estimate's error ([`frame_error`]) and health word.
+pub fn track_errors(
     est: &[Isometry3<f64>],
     frames: &[(usize, Option<Health>)],
     gt: &[Isometry3<f64>],
-) -> CalibrationCounts {
-    let mut c = CalibrationCounts::default();
+) -> Vec<([f64; 6], Health)> {
+    let mut out = Vec::new();
     for (i, (&(k1, health), pose)) in frames.iter().zip(est).enumerate().skip(1) {
         let (Some(health), Some(&(k, _))) = (health, frames.get(i - 1)) else {
             continue;
@@ -179,7 +180,20 @@ pub fn track_counts(
         let (Some(gt_k), Some(gt_k1), Some(est_k)) = (gt.get(k), gt.get(k1), est.get(i - 1)) else {
             continue;
         };
-        c.add(&frame_error(est_k, pose, gt_k, gt_k1), &health);
+        out.push((frame_error(est_k, pose, gt_k, gt_k1), health));
+    }
+    out
+}
+
+/// The calibration counts of [`track_errors`].
+pub fn track_counts(
+    est: &[Isometry3<f64>],
+    frames: &[(usize, Option<Health>)],
+    gt: &[Isometry3<f64>],
+) -> CalibrationCounts {
+    let mut c = CalibrationCounts::default();
+    for (error, health) in track_errors(est, frames, gt) {
+        c.add(&error, &health);
     }
     c
 }

@@ -19,6 +19,7 @@
 pub mod accuracy;
 pub mod ape;
 pub mod calibration;
+pub mod calibration_fit;
 pub mod campaign;
 pub mod golden;
 pub mod health;

@@ -6,13 +6,15 @@
 //! * `accuracy`: an estimate (TUM) against ground truth (TUM): the paper's, evo's and KITTI's
 //!   figures;
 //! * `report`: the paper's Tables 5–7 on the test split, Markdown, JSON and PNG;
-//! * `campaign`: a Monte Carlo of descents on unseen terrains, percentiles and requirements.
+//! * `campaign`: a Monte Carlo of descents on unseen terrains, percentiles and requirements;
+//! * `calibrate`: the refined row's sigmas calibrated per axis on validation, scored on test.
 //!
 //! Exit status: 0 pass, 1 a check failed, 2 the check could not run. Each subcommand has its
 //! own module; the logic is the `lidarpose_verify` library's.
 
 mod accuracy;
 mod args;
+mod calibrate;
 mod campaign;
 mod golden;
 mod report;
@@ -60,6 +62,9 @@ enum Command {
     Report(report::ReportArgs),
     /// A Monte Carlo of descents on terrains no dataset used, in parallel.
     Campaign(campaign::CampaignArgs),
+    /// A per-axis calibration of the refined row's sigmas fitted on the validation split,
+    /// then both splits scored as reported and as calibrated (issue #32).
+    Calibrate(calibrate::CalibrateArgs),
 }
 
 /// A check that failed (1) or could not run (2).
@@ -90,6 +95,7 @@ fn main() -> ExitCode {
         Command::Accuracy(args) => accuracy::run(args),
         Command::Report(args) => report::run(&models, args),
         Command::Campaign(args) => campaign::run(&models, args),
+        Command::Calibrate(args) => calibrate::run(&models, args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
