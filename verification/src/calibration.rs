@@ -219,15 +219,18 @@ pub fn markdown(rows: &[(&str, &str, &Calibration)]) -> String {
     );
     let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
     for (scenario, label, c) in rows {
+        let nees = if c.scored > 0 {
+            format!("{:.1} | {:.1} %", c.mean_nees, 100.0 * c.nees_within_95)
+        } else {
+            "– | –".into()
+        };
         let _ = writeln!(
             s,
-            "| {scenario} | {label} | {} | {:.1} % | {} | {} | {:.1} | {:.1} % |",
+            "| {scenario} | {label} | {} | {:.1} % | {} | {} | {nees} |",
             c.estimates,
             100.0 * c.trusted_share,
             c.no_sigma,
             c.scored,
-            c.mean_nees,
-            100.0 * c.nees_within_95
         );
     }
     let _ = writeln!(s);

@@ -147,7 +147,10 @@ mod tests {
         // A pure scale: the floor is small against the smallest sample's variance
         // (9 · (1e-3)²), where the likelihood hardly tells it from zero.
         let got = fit_axis(&draws(9.0, 0.0, 20_000)).expect("fit");
-        assert!((got.a / 9.0 - 1.0).abs() < 0.1 && got.b < 0.2 * 9e-6, "{got:?}");
+        assert!(
+            (got.a / 9.0 - 1.0).abs() < 0.1 && got.b < 0.2 * 9e-6,
+            "{got:?}"
+        );
         assert!(fit_axis(&draws(1.0, 0.0, 5)).is_none());
     }
 }
