@@ -18,12 +18,6 @@ fn scratch(name: &str) -> PathBuf {
     dir
 }
 
-/// The path of fixture `rel` under shared/data, or `None` when it is missing and
-/// `LIDARPOSE_REQUIRE_FIXTURES` is not set (`prerequisites::fixture`).
-fn fixture(rel: &str) -> Option<PathBuf> {
-    prerequisites::fixture(rel)
-}
-
 fn pose(i: usize) -> Isometry3<f64> {
     let k = i as f64;
     Isometry3::from_parts(
@@ -164,7 +158,9 @@ fn check_real(path: &Path, count: usize, first: [f64; 8], last_t: f64, repeats: 
 
 #[test]
 fn real_tum_fr1_xyz_groundtruth() {
-    let Some(path) = fixture(FR1_XYZ) else { return };
+    let Some(path) = prerequisites::fixture(FR1_XYZ) else {
+        return;
+    };
     let first = [
         1305031098.6659,
         1.3563,
@@ -180,7 +176,7 @@ fn real_tum_fr1_xyz_groundtruth() {
 
 #[test]
 fn real_tum_fr2_desk_groundtruth() {
-    let Some(path) = fixture(FR2_DESK) else {
+    let Some(path) = prerequisites::fixture(FR2_DESK) else {
         return;
     };
     let first = [
@@ -199,7 +195,9 @@ fn real_tum_fr2_desk_groundtruth() {
 
 #[test]
 fn real_file_rewritten_reads_back_identically() {
-    let Some(path) = fixture(FR1_XYZ) else { return };
+    let Some(path) = prerequisites::fixture(FR1_XYZ) else {
+        return;
+    };
     let traj = read_tum(&path).unwrap();
     let out = scratch("rewrite").join("fr1.txt");
     let mut w = TumWriter::create(&out).unwrap();

@@ -39,6 +39,15 @@ pub fn frame_error(
     [d.x, d.y, d.z, t.x, t.y, t.z]
 }
 
+/// The six sigmas of `health` when its estimate is scored: trusted, with six finite,
+/// positive sigmas.
+pub fn scored_sigma(health: &Health) -> Option<[f64; 6]> {
+    let sigma = health.refine_axis_sigma.map(f64::from);
+    let scored =
+        health.flags & HEALTH_UNTRUSTED == 0 && sigma.iter().all(|s| s.is_finite() && *s > 0.0);
+    scored.then_some(sigma)
+}
+
 /// Additive counts of the z scores of one estimator's frames, so that runs merge by adding
 /// ([`CalibrationCounts::merge`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -76,11 +85,10 @@ impl CalibrationCounts {
             self.untrusted += 1;
             return;
         }
-        let sigma = health.refine_axis_sigma.map(f64::from);
-        if !sigma.iter().all(|s| s.is_finite() && *s > 0.0) {
+        let Some(sigma) = scored_sigma(health) else {
             self.no_sigma += 1;
             return;
-        }
+        };
         self.scored += 1;
         let mut nees = 0.0;
         for i in 0..6 {

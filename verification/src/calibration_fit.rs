@@ -6,8 +6,8 @@
 //! Gaussian likelihood of the validation errors; the test split is then scored with them, as
 //! measured.
 
-use crate::calibration::CalibrationCounts;
-use lidarpose_core::health::{Health, HEALTH_UNTRUSTED};
+use crate::calibration::{scored_sigma, CalibrationCounts};
+use lidarpose_core::health::Health;
 
 /// One axis's calibration: `σ² = a · σ_H² + b` (b in rad² or m²).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -83,13 +83,7 @@ pub fn fit_axis(samples: &[(f64, f64)]) -> Option<AxisFit> {
 pub fn axis_samples(frames: &[([f64; 6], Health)], axis: usize) -> Vec<(f64, f64)> {
     frames
         .iter()
-        .filter(|(_, h)| h.flags & HEALTH_UNTRUSTED == 0)
-        .filter(|(_, h)| {
-            h.refine_axis_sigma
-                .iter()
-                .all(|s| s.is_finite() && *s > 0.0)
-        })
-        .filter_map(|(e, h)| Some((*e.get(axis)?, f64::from(*h.refine_axis_sigma.get(axis)?))))
+        .filter_map(|(e, h)| Some((*e.get(axis)?, *scored_sigma(h)?.get(axis)?)))
         .collect()
 }
 
